@@ -46,7 +46,7 @@ def test_gait_law_values():
     np.testing.assert_allclose(a, [45 - 40 - 12 + 24, 45 + 40 + 12 + 24, 104, 17, 121])
     # fixed-legs-only variant: the c1 term only where the foot is fixed (pose A: FR, RL)
     b = gait_law(80, 0.3, c1=1.0, fixed=(0, 1, 1, 0))
-    np.testing.assert_allclose(b, [45 - 40 - 12, 45 + 40 + 12 + 24, 104, 45 - 40 - 12 + 24, 45 + 40 + 12])
+    np.testing.assert_allclose(b, [0.001, 45 + 40 + 12 + 24, 104, 45 - 40 - 12 + 24, 45 + 40 + 12])  # 45-40-12 < 0 is cut
 
 
 def test_limb_curves_end_at_markers_and_have_arc_length():
