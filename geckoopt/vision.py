@@ -11,9 +11,10 @@ Output convention (what :mod:`geckoopt.tags` expects):
 * centre = intersection of the diagonals;
 * a tag that is not seen in a frame gives NaN.
 
-Corners are refined to sub-pixel accuracy with ``cv2.cornerSubPix``, its window
-scaled to the tag's cell size (a fixed window either misses the corner on small
-tags or reaches into the data cells on large ones).  Frames are streamed: a
+Corners are refined to sub-pixel accuracy by fitting lines to each tag's four
+outer edges (:func:`refine_corners`); on the synthetic 36-px tags with blur and
+noise this is about 4× more accurate than ``cv2.cornerSubPix`` (whose window
+at a corner reaches into the data cells).  Frames are streamed: a
 video is decoded one frame at a time and only the corner arrays are kept.
 """
 from __future__ import annotations
@@ -35,7 +36,6 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".pp
 DEFAULT_IDS = tuple(range(TARGET_TAG + 1))
 """Tags 0..5 on the robot and the target tag 6."""
 _ARUCO_TO_SUPPLEMENT = [3, 2, 1, 0]
-_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 0.001)
 
 
 class VisionError(RuntimeError):
@@ -71,12 +71,85 @@ class TagTrack:
 
 
 @functools.lru_cache(maxsize=8)
-def make_detector(dictionary: int = cv2.aruco.DICT_APRILTAG_36h11) -> cv2.aruco.ArucoDetector:
-    """The ArucoDetector (built once per dictionary).  Its own corner refinement is
-    off; :func:`detect` refines with a window matched to each tag."""
+def make_detector(fast: bool = True, dictionary: int = cv2.aruco.DICT_APRILTAG_36h11) -> cv2.aruco.ArucoDetector:
+    """An ArucoDetector (built once per configuration).
+
+    ``fast``: a single adaptive-threshold window (13 px, suits tags of 25-80 px)
+    instead of OpenCV's three (3, 13, 23 px), about 3× faster; :func:`detect`
+    falls back to the full detector for tags the fast pass misses.  OpenCV's own
+    corner refinement is off: :func:`detect` refines by fitting the tag's edges.
+    """
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_NONE
+    if fast:
+        params.adaptiveThreshWinSizeMin = 13
+        params.adaptiveThreshWinSizeMax = 13
     return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(dictionary), params)
+
+
+def refine_corners(gray, corners, n_samples: int = 24, passes: int = 2) -> np.ndarray:
+    """Sub-pixel corners by fitting straight lines to the tags' outer edges.
+
+    corners: (K, 4, 2) rough corners, cyclic order.  Along each edge (20-80 % of
+    its length) the grey profile across the edge is sampled (bilinear), the
+    mid-level crossing between the black border and the white quiet zone found
+    by linear interpolation, a line fitted through these points (total least
+    squares) and adjacent lines intersected.  Unbiased under symmetric blur, and
+    it uses the whole edge rather than a window at the corner, which the data
+    cells next to a corner disturb.  Edges with too little contrast keep their
+    rough corners.  Returns (K, 4, 2).
+    """
+    c = np.asarray(corners, dtype=float).copy()
+    K = c.shape[0]
+    if K == 0:
+        return c
+    t = np.linspace(0.2, 0.8, n_samples)
+    for _ in range(passes):
+        a, b = c, np.roll(c, -1, axis=1)                                  # edge k: corner k -> k+1
+        side = np.linalg.norm(b - a, axis=-1)                             # (K, 4)
+        hw = np.maximum(1.5, 0.6 * side.mean(axis=1) / 8)                 # half profile ≈ 0.6 cell
+        d = (b - a) / side[..., None]
+        nrm = np.stack([-d[..., 1], d[..., 0]], axis=-1)
+        inward = np.sum((c.mean(axis=1, keepdims=True) - a) * nrm, axis=-1) > 0
+        nrm = np.where(inward[..., None], -nrm, nrm)                      # outwards: dark -> light
+        s = np.linspace(-1.0, 1.0, 17)[None, :] * hw[:, None]             # (K, 17)
+        base = a[:, :, None, :] + t[None, None, :, None] * (b - a)[:, :, None, :]   # (K,4,T,2)
+        pts = base[:, :, :, None, :] + s[:, None, None, :, None] * nrm[:, :, None, None, :]
+        flat = pts.reshape(-1, s.shape[1], 2).astype(np.float32)
+        prof = cv2.remap(gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE).astype(float).reshape(pts.shape[:-1])
+        lo, hi = prof[..., :3].mean(-1), prof[..., -3:].mean(-1)
+        lvl = (lo + hi) / 2
+        above = prof >= lvl[..., None]
+        j = np.clip(np.argmax(above, axis=-1), 1, s.shape[1] - 1)
+        p0 = np.take_along_axis(prof, (j - 1)[..., None], -1)[..., 0]
+        p1 = np.take_along_axis(prof, j[..., None], -1)[..., 0]
+        step = (s[:, 1] - s[:, 0])[:, None, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            off = s[:, None, None, 0] + (j - 1 + (lvl - p0) / (p1 - p0)) * step
+        ok = (hi - lo > 20) & np.isfinite(off) & (np.abs(off) < hw[:, None, None])
+        e = base + off[..., None] * nrm[:, :, None, :]                    # edge points (K,4,T,2)
+        w = ok.astype(float)
+        nw = w.sum(-1)                                                     # (K, 4)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m = (e * w[..., None]).sum(2) / nw[..., None]
+            r = (e - m[:, :, None, :]) * w[..., None]
+            sxx, syy = (r[..., 0] ** 2).sum(-1), (r[..., 1] ** 2).sum(-1)
+            sxy = (r[..., 0] * r[..., 1]).sum(-1)
+        ang = 0.5 * np.arctan2(2 * sxy, sxx - syy)                         # principal direction
+        u = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        # corner k = intersection of edge k-1 and edge k
+        m1, u1 = np.roll(m, 1, axis=1), np.roll(u, 1, axis=1)
+        det = u1[..., 0] * (-u[..., 1]) - u1[..., 1] * (-u[..., 0])
+        rhs = m - m1
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lam = (rhs[..., 0] * (-u[..., 1]) - rhs[..., 1] * (-u[..., 0])) / det
+        new = m1 + lam[..., None] * u1
+        good = (nw >= 6) & (np.roll(nw, 1, axis=1) >= 6) & np.isfinite(new).all(-1)
+        good &= np.linalg.norm(new - c, axis=-1) < 2.0                    # never jump far
+        tag_ok = good.all(axis=1)
+        c[tag_ok] = new[tag_ok]
+    return c
 
 
 def _gray(image, where: str) -> np.ndarray:
@@ -89,37 +162,45 @@ def _gray(image, where: str) -> np.ndarray:
     return image
 
 
-def detect(image, ids=DEFAULT_IDS, refine: bool = True, detector=None, where: str = "image") -> FrameTags:
+def _collect(corners_cv, found_ids, index, corners, best):
+    if found_ids is None:
+        return
+    for c, tid in zip(corners_cv, found_ids.ravel()):
+        k = index.get(int(tid))
+        if k is None:
+            continue
+        c = c.reshape(4, 2).astype(float)
+        side = float(np.mean(np.linalg.norm(c - np.roll(c, 1, axis=0), axis=1)))
+        if side > best[k]:  # a repeated id (false detection) keeps the largest candidate
+            best[k] = side
+            corners[k] = c
+
+
+def detect(image, ids=DEFAULT_IDS, refine: bool = True, fallback: bool = True, where: str = "image",
+           required=_tags.TAG_IDS) -> FrameTags:
     """Detect the AprilTags ``ids`` in one image (grey or BGR array).
 
-    Returns a FrameTags in the conventions of the module docstring.  A tag id seen
-    more than once (a false detection) keeps the largest candidate.
+    Returns a FrameTags in the conventions of the module docstring.  The fast
+    detector runs first; when it misses one of ``ids`` and ``fallback``, the full
+    detector runs as well (only for the ``required`` ids, default the robot's tags
+    0..5: an absent target does not cost a second pass).  ``refine``: sub-pixel edge fit (:func:`refine_corners`).
     """
     gray = _gray(image, where)
-    det = detector or make_detector()
-    corners_cv, found_ids, _ = det.detectMarkers(gray)
     ids = tuple(int(i) for i in ids)
     K = len(ids)
+    index = {tid: k for k, tid in enumerate(ids)}
     corners = np.full((K, 4, 2), np.nan)
-    if found_ids is not None:
-        index = {tid: k for k, tid in enumerate(ids)}
-        best = np.zeros(K)
-        for c, tid in zip(corners_cv, found_ids.ravel()):
-            k = index.get(int(tid))
-            if k is None:
-                continue
-            c = c.reshape(4, 2).astype(np.float32)
-            side = float(np.mean(np.linalg.norm(c - np.roll(c, 1, axis=0), axis=1)))
-            if side <= best[k]:
-                continue
-            best[k] = side
-            if refine:
-                # half-window ≈ 0.9 cell (8 cells across a 36h11 tag incl. its border)
-                half = int(np.clip(round(0.9 * side / 8), 2, 8))
-                q = c.reshape(4, 1, 2).copy()
-                cv2.cornerSubPix(gray, q, (half, half), (-1, -1), _SUBPIX_CRITERIA)
-                c = q.reshape(4, 2)
-            corners[k] = c[_ARUCO_TO_SUPPLEMENT]
+    best = np.zeros(K)
+    cs, fid, _ = make_detector(True).detectMarkers(gray)
+    _collect(cs, fid, index, corners, best)
+    need = [index[i] for i in required if i in index]
+    if fallback and not np.all(best[need] > 0):
+        cs, fid, _ = make_detector(False).detectMarkers(gray)
+        _collect(cs, fid, index, corners, best)
+    found = best > 0
+    if refine and found.any():
+        corners[found] = refine_corners(gray, corners[found])
+    corners = corners[:, _ARUCO_TO_SUPPLEMENT]
     return FrameTags(ids, _tags.tag_centres(corners), corners)
 
 
@@ -205,12 +286,11 @@ def detect_stream(source, ids=DEFAULT_IDS, refine: bool = True, progress: bool =
     progress bar (on stderr) when ``progress``."""
     from tqdm import tqdm
 
-    det = make_detector()
     frames = iter_frames(source)
     bar = tqdm(frames, total=count_frames(source), unit="frame", desc=Path(source).name,
                disable=not progress, leave=False)
     for i, name, t, img in bar:
-        yield i, name, t, detect(img, ids, refine, det, where=f"{source}: frame {i}")
+        yield i, name, t, detect(img, ids, refine, where=f"{source}: frame {i}")
 
 
 def detect_source(source, ids=DEFAULT_IDS, refine: bool = True, progress: bool = True) -> TagTrack:
