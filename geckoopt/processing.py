@@ -169,16 +169,33 @@ def _row_changes(r: np.ndarray) -> np.ndarray:
     return ~same.all(axis=1)
 
 
-def extreme_pose_indices(rec: Recording, skip_rest: bool = True) -> np.ndarray:
+def _all_fixed(rec: Recording) -> np.ndarray:
+    return np.isfinite(rec.fix).all(axis=1) & (np.nan_to_num(rec.fix) > 0.5).all(axis=1)
+
+
+def extreme_pose_indices(rec: Recording, skip_rest: bool = True, mode: str = "auto") -> np.ndarray:
     """Samples k of the extreme poses: the pressure reference changes after k, eq. (37).
 
+    mode 'change': eq. (37) literally, for step references (the fast runs).
+    mode 'held': only changes after a reference that was held while all four feet were
+    fixed; this is eq. (37) for logs whose references ramp from pose to pose (the slow
+    runs change the reference every sample while moving, and hold it at the pose).
+    mode 'auto' (default): 'held' when the recording has any all-feet-fixed sample,
+    else 'change'; on step references both give the same poses.
     With ``skip_rest`` a sample whose reference is all zero (the robot standing before
     or after the walk, not an extreme pose of the gait) is not counted.
     """
+    if mode not in ("auto", "change", "held"):
+        raise ValueError(f"mode must be 'auto', 'change' or 'held', got {mode!r}")
     r = rec.pressure_ref
     if len(rec) < 2:
         return np.zeros(0, dtype=int)
     k = np.flatnonzero(_row_changes(r))
+    allfix = _all_fixed(rec)
+    if mode == "held" or (mode == "auto" and allfix.any()):
+        starts = np.r_[0, k[:-1] + 1]
+        held = np.array([allfix[a:b + 1].any() for a, b in zip(starts, k)], dtype=bool)
+        k = k[held]
     if skip_rest:
         rest = np.nan_to_num(np.abs(r[k]), nan=1.0).max(axis=1) == 0
         k = k[~rest]
@@ -201,7 +218,7 @@ def extreme_pose_samples(rec: Recording, ep: np.ndarray | None = None, fallback:
         raise ValueError(f"fallback must be 'rest' or 'none', got {fallback!r}")
     ok = valid_pose_samples(rec)
     changes = np.r_[np.flatnonzero(_row_changes(rec.pressure_ref)), len(rec) - 1]
-    allfix = np.isfinite(rec.fix).all(axis=1) & (np.nan_to_num(rec.fix) > 0.5).all(axis=1)
+    allfix = _all_fixed(rec)
     out = np.full(len(ep), -1, dtype=int)
     n_sub = 0
     for n, k in enumerate(ep):
