@@ -538,3 +538,52 @@ def _lengths_of(res: WindowAverage):
     from .robot import get_robot
 
     return get_robot("vS11", unit=res.length_unit if res.length_unit == "px" else None).lengths
+
+
+# ================================================================= simulated gaits as recordings
+def recording_from_poses(poses, move: int = 3, hold: int = 3, rest: int = 3, dt: float = 0.1,
+                         length_unit: str = "cm", q=(np.nan, np.nan, np.nan), source: str = "simulation"
+                         ) -> Recording:
+    """A log-like recording of a sequence of poses (e.g. ``simulate_gait(...).poses``).
+
+    Layout, like the lab's logger: ``rest`` samples standing with zero reference, then
+    per pose ``move`` samples moving into it (markers interpolated from the previous
+    pose, the pose's feet fixed), ``hold`` samples at the pose with all feet fixed and
+    one with the next pose's feet, then the reference changes (eq. 37); after the last
+    pose the reference returns to zero.  The pressure references are stand-ins: the
+    pose's reference angles / 100 deg per channel (torso split on channels 2 and 3),
+    enough for eq. (37), not a calibration.  alpha holds the pose angles per actuator.
+    """
+    poses = list(poses)
+    M = [np.asarray(p.markers, dtype=float) for p in poses]
+    T, P, F, R, A = [], [], [], [], []
+
+    def actuators(a):
+        return np.array([a[0], a[1], max(a[2], 0.0), max(-a[2], 0.0), a[3], a[4]])
+
+    def add(markers, fix, ref, alpha):
+        P.append(markers)
+        F.append(np.asarray(fix, dtype=float))
+        R.append(ref)
+        A.append(alpha)
+
+    first = poses[0]
+    for _ in range(rest):
+        add(M[0], np.zeros(4), np.zeros(6), actuators(first.alpha) * [1, 1, 1, -1, 1, 1])
+    for n, pose in enumerate(poses):
+        ref = actuators(pose.alpha) / 100.0
+        alpha6 = np.array([pose.alpha[0], pose.alpha[1], pose.alpha[2], -pose.alpha[2], pose.alpha[3], pose.alpha[4]])
+        prev = M[n - 1] if n else M[0]
+        for j in range(1, move + 1):
+            add(prev + (M[n] - prev) * j / (move + 1), pose.fix, ref, alpha6)
+        for _ in range(hold):
+            add(M[n], np.ones(4), ref, alpha6)
+        nxt = poses[n + 1].fix if n + 1 < len(poses) else np.ones(4)
+        add(M[n], nxt, ref, alpha6)
+    for _ in range(2):
+        add(M[-1], np.ones(4), np.zeros(6), A[-1])
+    n = len(P)
+    P = np.array(P)
+    return Recording(time=dt * np.arange(n), positions=P, alpha=np.array(A), eps=pr.heading(P) % 360.0,
+                     fix=np.array(F), pressure_ref=np.array(R), length_unit=length_unit, source=source,
+                     q1=float(q[0]), q2=float(q[1]), c1=float(q[2]))
