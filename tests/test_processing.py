@@ -14,7 +14,7 @@ ELL_PX = get_robot("vS11", unit="px").lengths
 
 
 def synthetic_walk(deps=12.0, dx=60.0, dy=-8.0, cycles=6, eps0=170.0, p0=(800.0, 600.0), rest=5, per_pose=6,
-                   q=(70.0, 0.2), t0=1.5e9, dt=0.1):
+                   q=(70.0, 0.2), t0=1.5e9, dt=0.1, ramp=False):
     """A log-like recording (px) of a robot that moves by exactly (Δε, Δx, Δy) per cycle in the
     frame at the cycle start.  Layout per pose: moving samples (feet of the move fixed),
     all feet fixed, release, then the reference changes; a rest phase with zero reference first."""
@@ -34,10 +34,13 @@ def synthetic_walk(deps=12.0, dx=60.0, dy=-8.0, cycles=6, eps0=170.0, p0=(800.0,
             alpha, fix, pr = aB, fB, prB
         M = kinematics.markers(alpha, ELL_PX, e_n, p_n)
         moving = [fix] * (per_pose - 3) + [np.ones(4)] * 2 + [1 - np.asarray(fB if n % 2 == 0 else fA)]
+        other = prB if n % 2 == 0 else prA
         for j, f in enumerate(moving):
             P.append(M if j >= per_pose - 3 else M + np.random.default_rng(n * 10 + j).normal(0, 20, M.shape))
             F.append(f)
-            R.append(pr)
+            # slow runs ramp the reference while moving and hold it at the pose
+            w = (j + 1) / (per_pose - 2)
+            R.append(other + (pr - other) * w if ramp and j < per_pose - 3 else pr)
         ep_truth.append(len(P) - 1)
         if n % 2 == 1:
             p = p + displacement_robot_frame([0, 0], [dx, dy], -eps)
@@ -156,3 +159,13 @@ def test_gaps_are_bridged_at_rest_or_counted():
     assert m.n_cycles == ref.n_cycles - 2 and np.isnan(m.dx_cm[[1, 2]]).all()
     np.testing.assert_allclose(m.dx_cm[m.used], ref.dx_cm[m.used], atol=1e-9)
     assert m.drops["samples_unmeasured"] == 3
+
+
+def test_ramped_references_give_the_same_extreme_poses():
+    rec, ep = synthetic_walk()
+    slow, ep_slow = synthetic_walk(ramp=True)
+    np.testing.assert_array_equal(ep_slow, ep)
+    assert len(extreme_pose_indices(slow, mode="change")) > 2 * len(ep)  # eq. (37) literally: every ramp sample
+    np.testing.assert_array_equal(extreme_pose_indices(slow), ep)
+    np.testing.assert_array_equal(extreme_pose_indices(rec, mode="change"), extreme_pose_indices(rec, mode="held"))
+    np.testing.assert_allclose(motion_per_cycle(slow).dx_cm, motion_per_cycle(rec).dx_cm, equal_nan=True)
