@@ -43,3 +43,11 @@ def test_interrupted_write_leaves_no_file(tmp_path):
 def test_shape_errors():
     with pytest.raises(ValueError, match="positions"):
         Recording(time=[0, 1], positions=np.zeros((3, 6, 2)))
+
+
+def test_written_file_has_the_usual_mode(tmp_path):
+    import os
+    write_recordings(tmp_path / "r.h5", {"a": make()})
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "r.h5").stat().st_mode & 0o777 == 0o666 & ~mask
