@@ -89,7 +89,7 @@ def main():
         "order 2 symmetric, weighted": GaitLawModel(order=2, symmetric=True).fit(X, y, weights_from_spread(s, n)),
     }
     for name, m in models.items():
-        m.save(out / f"real_law_{name.split(',')[0].replace(' ', '_')}.json")
+        m.save(out / f"real_law_{name.split(',')[0].replace(' ', '_')}.h5")
         print(f"\n{name}: rms residual Δε {m.residual_rms_[0]:.2f} deg, Δx {m.residual_rms_[1]:.2f} cm, "
               f"Δy {m.residual_rms_[2]:.2f} cm; coefficients a_ij of eq. (45) (q1 in deg):")
         print(f"  {'i':>2} {'j':>2} {'Δε':>12} {'Δx':>12} {'Δy':>12}")
