@@ -1,6 +1,8 @@
 """The gait law of MODEL.md §4: reference angles α_ref(q1, q2, c1) and the extreme poses."""
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 CUT = 0.001
@@ -40,3 +42,46 @@ def extreme_poses(q1: float, q2: float, c1: float = 1.0, c1_fixed_only: bool = F
     fb = POSE_B_FIX if c1_fixed_only else None
     return ((gait_law(q1, q2, c1, fa), np.array(POSE_A_FIX)),
             (gait_law(-q1, q2, c1, fb), np.array(POSE_B_FIX)))
+
+
+class Reference(NamedTuple):
+    """One reference of a gait: angles α_ref (deg), fixation [FL, FR, RL, RR], name 'A'/'B'."""
+
+    alpha_deg: np.ndarray
+    fix: np.ndarray
+    name: str
+
+
+def reference(q1: float, q2: float, pose: str, c1: float = 1.0, c1_fixed_only: bool = False):
+    """The reference (α_ref deg, fixation) of extreme pose ``pose`` ('A' or 'B'), MODEL.md §4."""
+    (aA, fA), (aB, fB) = extreme_poses(q1, q2, c1, c1_fixed_only)
+    if pose == "A":
+        return aA, fA
+    if pose == "B":
+        return aB, fB
+    raise ValueError(f"pose must be 'A' or 'B', got {pose!r}")
+
+
+def default_start(q2: float) -> str:
+    """First pose of a gait by the Figure 11 protocol: 'A' for q2 ≥ 0, 'B' for q2 < 0."""
+    return "A" if q2 >= 0 else "B"
+
+
+def reference_sequence(q1: float, q2: float, c1: float = 1.0, cycles: int = 1,
+                       start: str | None = None, c1_fixed_only: bool = False):
+    """The references of a gait of ``cycles`` cycles: a list of 2·cycles + 1 ``Reference``.
+
+    One cycle = two half-steps, so the sequence alternates the extreme poses
+    and ends on the pose it started from: [A, B, A, B, A] for 2 cycles from A.
+    ``start=None`` follows the Figure 11 protocol (MODEL.md §4): A for q2 ≥ 0,
+    B for q2 < 0.
+    """
+    if int(cycles) != cycles or cycles < 1:
+        raise ValueError(f"cycles must be a positive integer, got {cycles!r}")
+    start = default_start(q2) if start is None else start
+    if start not in ("A", "B"):
+        raise ValueError(f"start must be 'A', 'B' or None, got {start!r}")
+    other = "B" if start == "A" else "A"
+    refs = {p: reference(q1, q2, p, c1, c1_fixed_only) for p in ("A", "B")}
+    names = [start if k % 2 == 0 else other for k in range(2 * int(cycles) + 1)]
+    return [Reference(refs[n][0].copy(), refs[n][1].copy(), n) for n in names]

@@ -1,0 +1,506 @@
+"""Stress-minimising pose simulation (MODEL.md §3) and gait simulation (MODEL.md §4).
+
+Given the previous pose and a reference (α_ref, f), the next pose x = [α, ℓ, ε, p1]
+minimises the inner stress
+
+    J(x) = f_l·‖ℓ − ℓ_nom‖ + f_o·‖φ_fixed(x) − φ_fixed(x_prev)‖ + f_a·‖α − α_ref‖
+
+subject to: every foot fixed in the new reference stays where it was in the previous
+pose (feet positions by equations (18)-(29)), ℓ ∈ [0.9, 1.1]·ℓ_nom and α ∈ α_ref ± 100°.
+J is in the paper's units: angles in degrees, lengths in the robot's unit (cm).
+
+Formulation
+-----------
+``form='paper'`` (default) keeps the sums of Euclidean norms, made smooth without
+changing the minimiser by the epigraph form: minimise Σ f_k·t_k subject to t_k ≥ 0 and
+t_k² − ‖r_k‖² ≥ 0 (at the optimum t_k = ‖r_k‖).  ``form='squared'`` minimises the
+weighted sum of squared norms instead (a different, smooth model).
+
+One NLP is built per fixation pattern (at most 16, built lazily and shared by every
+simulator of the process), so that free feet contribute no constraint rows at all
+(degenerate rows upset active-set QP solvers).  Everything else is a parameter of the
+solver Function: previous feet positions and orientations, reference angles, weights,
+nominal lengths; bounds are inputs too.  Each solve starts from the previous pose.
+
+Failure policy
+--------------
+Every step reports its ``SolveStatus`` (geckoopt.solvers), iterations, the maximum
+constraint violation and J.  With ``strict=True`` (the default) a solve that did not
+converge raises ``SolveError``; with ``strict=False`` the result is returned with
+``status.ok == False`` and the caller must check it (GaitResult.ok, SweepResult.converged).
+"""
+from __future__ import annotations
+
+import functools
+import threading
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import kinematics
+from .gait import reference_sequence
+from .pose import Pose
+from .robot import FOOT_MARKER, OM, Robot, get_robot, get_weights
+from .solvers import CONVERGED, FAILED, SolveError, SolveStatus, build_nlpsol, classify
+
+__all__ = ["PoseSimulator", "StepResult", "GaitResult", "simulate_gait", "cycle_motion",
+           "stress", "DEFAULT_SOLVER", "FORMS", "ELL_RANGE", "ALPHA_WINDOW_DEG"]
+
+DEFAULT_SOLVER = "ipopt"
+"""Default NLP solver, chosen by benchmarks/pose_simulation.py (see benchmarks/RESULTS.md)."""
+FORMS = ("paper", "squared")
+ELL_RANGE = (0.9, 1.1)
+"""Bounds of the limb lengths relative to the nominal lengths (MODEL.md §3)."""
+ALPHA_WINDOW_DEG = 100.0
+"""Half width of the window of α around α_ref (deg)."""
+
+_DEG = 180.0 / np.pi
+_RAD = np.pi / 180.0
+_NX = 13  # α(5, rad), ℓ(5), ε (rad), p1(2)
+_NP = 25  # prev feet (8), prev φ (4, rad), α_ref (5, rad), weights (3), ℓ_nom (5)
+
+# tolerances of the convergence check of a batch solve (no per-instance stats there)
+_FEAS_TOL = 1e-8
+_KKT_TOL = 1e-6
+
+_SOLVER_OPTIONS = {
+    # the epigraph optimum often sits at a cone apex (t_k = ‖r_k‖ = 0): keep ipopt from
+    # stopping early on "acceptable" and let it use the exact Hessian
+    "ipopt": {"ipopt": {"tol": 1e-10, "acceptable_iter": 0, "max_iter": 80, "constr_viol_tol": 1e-10,
+                        "bound_relax_factor": 0.0}},
+    "sqpmethod": {"max_iter": 60, "tol_pr": 1e-10, "tol_du": 1e-9, "min_step_size": 1e-14,
+                  "convexify_strategy": "regularize"},
+    "fatrop": {},
+}
+
+
+def _residuals(x, p, pattern):
+    """The three residual vectors r_l (length unit), r_o (deg), r_a (deg) of J, and the
+    fixed-feet constraint rows, as SX of the state x and parameters p."""
+    a, l, e, p1 = x[0:5], x[5:10], x[10], x[11:13]
+    prev_feet, prev_phi, aref, lnom = p[0:8], p[8:12], p[12:17], p[20:25]
+    P = kinematics.marker_positions_sx(a, l, e, p1)
+    phi = kinematics.foot_orientations_sx(a, e)
+    fixed = [k for k in range(4) if pattern[k]]
+    g_feet = [P[:, FOOT_MARKER[k]] - prev_feet[2 * k:2 * k + 2] for k in fixed]
+    r_l = l - lnom
+    r_o = ca.vertcat(*[(phi[k] - prev_phi[k]) * _DEG for k in fixed]) if fixed else ca.SX(0, 1)
+    r_a = (a - aref) * _DEG
+    return (r_l, r_o, r_a), (ca.vertcat(*g_feet) if g_feet else ca.SX(0, 1))
+
+
+GROUPS = ("l", "a", "o")
+"""The three terms of J: lengths, angles, orientations of fixed feet (weights f_l, f_a, f_o)."""
+_W_INDEX = {"l": 0, "o": 1, "a": 2}
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """One smooth NLP: a fixation pattern, a form, and (paper form) the set Z of terms
+    held at zero by linear equalities r_k = 0 (the others enter as f_k·‖r_k‖)."""
+
+    pattern: tuple
+    form: str
+    zero: tuple
+    nlp: dict
+    n_feet_rows: int
+    group_rows: dict       # group in Z -> slice of its equality rows in g
+    residuals: ca.Function  # (x, p) -> (r_l, r_a, r_o)
+    jac: ca.Function        # (x, p) -> d[r_l; r_a; r_o]/dx (constant: the residuals are linear)
+
+
+@functools.lru_cache(maxsize=None)
+def _problem(pattern: tuple, form: str, zero: tuple = ()) -> _Problem:
+    xs = ca.SX.sym("x", _NX)
+    ps = ca.SX.sym("p", _NP)
+    w = ps[17:20]
+    (r_l, r_o, r_a), g_feet = _residuals(xs, ps, pattern)
+    r = {"l": r_l, "a": r_a, "o": r_o}
+    groups = [k for k in GROUPS if r[k].numel()]
+    if form == "paper":
+        f = sum(w[_W_INDEX[k]] * ca.norm_2(r[k]) for k in groups if k not in zero)
+        rows, g, n = {}, [g_feet], g_feet.numel()
+        for k in zero:
+            rows[k] = slice(n, n + r[k].numel())
+            g.append(r[k])
+            n += r[k].numel()
+        g = ca.vertcat(*g)
+    elif form == "squared":
+        f = sum(w[_W_INDEX[k]] * ca.sumsqr(r[k]) for k in groups)
+        g, rows = g_feet, {}
+    else:
+        raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+    f = f if isinstance(f, ca.SX) else ca.SX(f)
+    rr = ca.vertcat(r_l, r_a, r_o)
+    return _Problem(pattern, form, zero, {"x": xs, "p": ps, "f": f, "g": g}, g_feet.numel(), rows,
+                    ca.Function("residuals", [xs, ps], [r_l, r_a, r_o]),
+                    ca.Function("residual_jac", [xs, ps], [ca.jacobian(rr, xs)]))
+
+
+_BUILD_LOCK = threading.Lock()
+
+
+@functools.lru_cache(maxsize=None)
+def _solver(pattern: tuple, form: str, solver: str, options_key: tuple = (), zero: tuple = ()) -> ca.Function:
+    """The solver Function of one smooth subproblem, built once per process."""
+    prob = _problem(pattern, form, zero)
+    opts = dict(_SOLVER_OPTIONS.get(solver, {}))
+    if options_key:
+        from .solvers import _merge
+        opts = _merge(opts, _unfreeze(options_key))
+    name = f"pose_{form}_{''.join(map(str, pattern))}_{''.join(zero) or 'none'}_{solver}"
+    with _BUILD_LOCK:
+        return build_nlpsol(name, prob.nlp, solver, opts)
+
+
+def _freeze(d):
+    return tuple(sorted((k, _freeze(v) if isinstance(v, dict) else v) for k, v in d.items()))
+
+
+def _unfreeze(t):
+    return {k: _unfreeze(v) if isinstance(v, tuple) and v and isinstance(v[0], tuple) else v for k, v in t}
+
+
+# ------------------------------------------------------------------ the stress J
+def stress(pose: Pose, prev: Pose, alpha_ref_deg, fix, weights="schiller2020", ell_nom=None,
+           form: str = "paper") -> float:
+    """J of MODEL.md §3 for ``pose`` following ``prev`` with reference (α_ref, fix); numpy."""
+    f_l, f_o, f_a = get_weights(weights)
+    ell_nom = np.asarray(prev.ell if ell_nom is None else ell_nom, dtype=float)
+    fixed = np.asarray(fix).astype(bool)
+    r_l = pose.ell - ell_nom
+    r_o = (pose.foot_orientations - prev.foot_orientations)[fixed]
+    r_a = pose.alpha - np.asarray(alpha_ref_deg, dtype=float)
+    if form == "squared":
+        return float(f_l * r_l @ r_l + f_o * r_o @ r_o + f_a * r_a @ r_a)
+    return float(f_l * np.linalg.norm(r_l) + f_o * np.linalg.norm(r_o) + f_a * np.linalg.norm(r_a))
+
+
+# ------------------------------------------------------------------ results
+@dataclass(frozen=True)
+class StepResult:
+    """One simulated pose.
+
+    pose: the new Pose (fix = the new fixation); stress: J at the solution (paper units,
+    original non-smooth J for form='paper'); status: SolveStatus; iterations; residual:
+    max violation of the constraints and bounds (length unit); zero: the terms of J
+    that vanish at the solution.
+    """
+
+    pose: Pose
+    stress: float
+    status: SolveStatus
+    iterations: int
+    residual: float
+    zero: tuple = ()
+    """Terms of J that vanish at the solution ('l', 'a', 'o'; paper form)."""
+
+    @property
+    def ok(self) -> bool:
+        return self.status.ok
+
+
+class PoseSimulator:
+    """The pose simulation of MODEL.md §3, built once and called for every pose.
+
+    robot: name ('vS11', 'v40') or Robot; weights: a name of robot.WEIGHT_SETS or
+    (f_l, f_o, f_a); solver: 'sqpmethod' (with qrqp, the default), 'ipopt' or 'fatrop';
+    form: 'paper' (sum of norms) or 'squared'; strict: raise SolveError on a failed
+    solve (default) or return flagged results; solver_options: merged into the
+    solver's options.  The CasADi solvers are shared between simulators with the same
+    (form, solver, solver_options).
+
+    The paper form is solved exactly by an active set over the three terms: a term
+    whose residual vanishes at the optimum (say ℓ = ℓ_nom) is held at zero by linear
+    equalities, the others enter as smooth norms f_k·‖r_k‖.  The set is right when
+    every free term's residual is non-zero and every held term's multiplier λ_k
+    satisfies ‖λ_k‖ ≤ f_k (its subgradient condition); otherwise the set is updated
+    and the smooth subproblem solved again from the last point.  The final point is a
+    KKT point of the original non-smooth problem.  The starting set is the set of
+    terms that vanish at the start point (deterministic, no hidden state).
+    """
+
+    max_subproblems = 8
+
+    def __init__(self, robot="vS11", weights="schiller2020", solver: str | None = None,
+                 form: str = "paper", strict: bool = True, solver_options: dict | None = None):
+        if form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+        self.robot: Robot = robot if isinstance(robot, Robot) else get_robot(robot)
+        self.weights = get_weights(weights)
+        self.solver = DEFAULT_SOLVER if solver is None else solver
+        self.form = form
+        self.strict = strict
+        self._opts_key = _freeze(solver_options or {})
+        self.ell_nom = self.robot.lengths
+        self._get((0, 1, 1, 0), ())  # fail early on a bad solver name; the rest lazily
+
+    def __repr__(self):
+        return (f"PoseSimulator(robot={self.robot.name!r}, weights={self.weights}, "
+                f"solver={self.solver!r}, form={self.form!r}, strict={self.strict})")
+
+    def _get(self, pattern, zero=()):
+        return _solver(tuple(int(v) for v in pattern), self.form, self.solver, self._opts_key, zero)
+
+    def initial_pose(self, alpha_ref_deg, fix, eps_deg: float = 90.0, p1=(0.0, 0.0)) -> Pose:
+        """The first pose of a gait: forward kinematics of the reference, nominal lengths."""
+        return Pose(alpha_ref_deg, self.ell_nom, eps_deg, p1, fix)
+
+    # ---- inputs
+    def _inputs(self, prev: Pose, alpha_ref_deg, fix, weights, x0: Pose | None):
+        pattern = tuple(int(v) for v in np.asarray(fix).reshape(-1))
+        if len(pattern) != 4 or any(v not in (0, 1) for v in pattern):
+            raise ValueError(f"fix must be 4 flags 0/1 for FL, FR, RL, RR, got {fix!r}")
+        aref = np.asarray(alpha_ref_deg, dtype=float).reshape(-1)
+        if aref.shape != (5,) or not np.all(np.isfinite(aref)):
+            raise ValueError(f"alpha_ref_deg needs 5 finite angles (deg), got {alpha_ref_deg!r}")
+        w = self.weights if weights is None else get_weights(weights)
+        p = np.concatenate([prev.feet.reshape(-1), np.radians(prev.foot_orientations),
+                            np.radians(aref), w, self.ell_nom])
+        start = prev if x0 is None else x0
+        xs0 = np.concatenate([np.radians(start.alpha), start.ell, [np.radians(start.eps)], start.p1])
+        lbx = np.concatenate([np.radians(aref - ALPHA_WINDOW_DEG), ELL_RANGE[0] * self.ell_nom,
+                              [-np.inf, -np.inf, -np.inf]])
+        ubx = np.concatenate([np.radians(aref + ALPHA_WINDOW_DEG), ELL_RANGE[1] * self.ell_nom,
+                              [np.inf, np.inf, np.inf]])
+        return pattern, aref, w, p, np.clip(xs0, lbx, ubx), lbx, ubx
+
+    def _pose(self, xs, pattern):
+        return Pose(np.degrees(xs[0:5]), xs[5:10], np.degrees(xs[10]), xs[11:13], pattern)
+
+    # ---- one pose
+    def step(self, prev: Pose, alpha_ref_deg, fix, weights=None, x0: Pose | None = None,
+             strict: bool | None = None, zero_hint: tuple | None = None) -> StepResult:
+        """The pose after ``prev`` for the reference α_ref (deg) and fixation ``fix``.
+
+        weights: override this simulator's weights for the call; x0: start point
+        (default: ``prev``, the warm start of a gait); zero_hint: the starting set of
+        vanishing terms (e.g. ``result.zero`` of the step two poses earlier in a gait;
+        it changes the work, not the answer's optimality conditions).  Raises
+        SolveError on a failed solve unless strict=False (then check ``result.ok``).
+        """
+        pattern, aref, w, p, xs, lbx, ubx = self._inputs(prev, alpha_ref_deg, fix, weights, x0)
+        if self.form == "squared":
+            xs, status, its = self._solve(pattern, (), xs, p, lbx, ubx)[0:3]
+            zero = ()
+        else:
+            xs, status, its, zero = self._active_set(pattern, xs, p, lbx, ubx, w, zero_hint)
+        pose = self._pose(xs, pattern)
+        residual = self._violation(pattern, xs, p, lbx, ubx)
+        if status.ok and residual > 1e-7:
+            status = SolveStatus(FAILED, f"constraint residual {residual:.1e}", its)
+        res = StepResult(pose, stress(pose, prev, aref, pattern, w, self.ell_nom, self.form),
+                         status, its, residual, zero)
+        if not res.ok and (self.strict if strict is None else strict):
+            raise SolveError(f"pose simulation (fix={list(pattern)}, α_ref={np.round(aref, 3).tolist()} deg)",
+                             res.status)
+        return res
+
+    def _violation(self, pattern, xs, p, lbx, ubx) -> float:
+        feet = kinematics.markers(np.degrees(xs[0:5]), xs[5:10], np.degrees(xs[10]), xs[11:13])
+        prev = p[0:8].reshape(4, 2)
+        v = [np.linalg.norm(feet[FOOT_MARKER[k]] - prev[k]) for k in range(4) if pattern[k]]
+        v += [np.max(np.maximum(lbx - xs, 0)), np.max(np.maximum(xs - ubx, 0))]
+        return float(max(v))
+
+    def _solve(self, pattern, zero, xs, p, lbx, ubx):
+        prob = _problem(pattern, self.form, zero)
+        solver = self._get(pattern, zero)
+        ng = prob.nlp["g"].numel()
+        sol = solver(x0=xs, p=p, lbx=lbx, ubx=ubx, lbg=np.zeros(ng), ubg=np.zeros(ng))
+        status = classify(solver.stats())
+        return np.array(sol["x"]).reshape(-1), status, max(status.iterations, 0), \
+            np.array(sol["lam_g"]).reshape(-1), prob
+
+    def _active_set(self, pattern, xs, p, lbx, ubx, w, hint=None):
+        """Solve the paper form exactly (see the class docstring)."""
+        prob0 = _problem(pattern, self.form, ())
+        groups = [k for k in GROUPS if k != "o" or any(pattern)]
+        wk = {k: w[_W_INDEX[k]] for k in groups}
+
+        def norms(x):
+            r = prob0.residuals(x, p)
+            return {k: float(np.linalg.norm(np.array(v))) for k, v in zip(("l", "a", "o"), r) if k in groups}
+
+        n0 = norms(xs)
+        # exact global optimum J = 0 at a feasible start: nothing to solve
+        if max(n0.values()) == 0.0 and self._violation(pattern, xs, p, lbx, ubx) <= 1e-12:
+            return xs, SolveStatus(CONVERGED, "J = 0 at the start point", 0), 0, tuple(groups)
+        scale = {"l": 1e-9 * float(np.max(self.ell_nom)), "a": 1e-7, "o": 1e-7}
+        loose = {"l": 1e-3 * float(np.max(self.ell_nom)), "a": 0.1, "o": 0.1}   # deg for a, o
+        if hint is not None:
+            zero = tuple(k for k in groups if k in hint)
+        else:
+            zero = tuple(k for k in groups if n0[k] <= scale[k] or wk[k] == 0.0)
+        seen, its, last = set(), 0, None
+        for _ in range(self.max_subproblems):
+            seen.add(zero)
+            x, status, it, lam, prob = self._solve(pattern, zero, xs, p, lbx, ubx)
+            its += it
+            last = status
+            if not status.ok:
+                n = norms(x) if np.all(np.isfinite(x)) else {}
+                # a stalled solve near a kink: guess that the nearly vanished terms vanish
+                near = [k for k in groups if k not in zero and k in n and n[k] <= loose[k]]
+                if not near and n and any(k not in zero for k in groups):
+                    near = [min((k for k in groups if k not in zero), key=lambda k: n[k] / loose[k])]
+                if near:
+                    zero = tuple(k for k in groups if k in zero or k in near)
+                    xs = x
+                elif zero:   # the held set may be infeasible: release the last held term
+                    zero = zero[:-1]
+                    xs = self._nudge(prob0, x if np.all(np.isfinite(x)) else xs, p, None, lbx, ubx)
+                else:
+                    return x, SolveStatus(status.status, f"{status.solver_status} (Z=∅)", its), its, zero
+                if zero in seen:
+                    break
+                continue
+            n = norms(x)
+            vanished = [k for k in groups if k not in zero and n[k] <= scale[k]]
+            if vanished:   # a free term reached its kink: hold it at zero
+                zero = tuple(k for k in groups if k in zero or k in vanished)
+                xs = x
+                if zero in seen:
+                    break
+                continue
+            ratio = {k: np.linalg.norm(lam[prob.group_rows[k]]) / wk[k] for k in zero if wk[k] > 0}
+            viol = {k: r for k, r in ratio.items() if r > 1.0 + 1e-7}
+            if not viol:
+                return x, SolveStatus(CONVERGED, f"{status.solver_status} (Z={{{','.join(zero)}}})", its), its, zero
+            k = max(viol, key=viol.get)   # release the most violated held term
+            direction = lam[prob.group_rows[k]]
+            zero = tuple(z for z in zero if z != k)
+            xs = self._nudge(prob0, x, p, (k, direction), lbx, ubx)
+            if zero in seen:
+                break
+        st = last.solver_status if last is not None else ""
+        return xs, SolveStatus(FAILED, f"active set did not settle ({st})", its), its, zero
+
+    @staticmethod
+    def _nudge(prob0, x, p, release, lbx, ubx):
+        """Move x off the kink of a released term (its norm is not differentiable at 0):
+        residual step δ = 1e-4·λ/‖λ‖, the direction in which J decreases."""
+        if release is None:
+            return np.clip(x + 1e-6, lbx, ubx)
+        k, lam = release
+        A = np.array(prob0.jac(x, p))
+        n_l, n_a = 5, 5
+        rows = {"l": slice(0, n_l), "a": slice(n_l, n_l + n_a), "o": slice(n_l + n_a, A.shape[0])}[k]
+        delta = 1e-4 * lam / max(np.linalg.norm(lam), 1e-300)
+        dx = np.linalg.lstsq(A[rows], delta, rcond=None)[0]
+        return np.clip(x + dx, lbx, ubx)
+
+    # ---- many independent poses
+    def step_many(self, prevs, alpha_refs_deg, fixes, weights=None, strict: bool | None = None):
+        """Independent steps (one per previous pose), each as ``step``; returns a list."""
+        arefs = np.asarray(alpha_refs_deg, dtype=float).reshape(len(prevs), 5)
+        fixes = np.broadcast_to(np.asarray(fixes), (len(prevs), 4))
+        return [self.step(pr, a, f, weights, strict=strict) for pr, a, f in zip(prevs, arefs, fixes)]
+
+
+# ------------------------------------------------------------------ gaits
+@dataclass
+class GaitResult:
+    """A simulated gait (MODEL.md §4).
+
+    poses: one Pose per reference (the first is the forward kinematics of the first
+    reference); stress: J per pose (0 for the first); statuses: SolveStatus per pose;
+    markers: (n, 6, 2); names: 'A'/'B' per pose; deps_deg, dx_cm, dy_cm: per-cycle
+    motion (cycle k from pose 2k to pose 2k+2: change of ε, and of OM's position rotated
+    into the robot frame at the cycle's first pose: Δx forward, Δy left);
+    displacement_cm: OM's global displacement from the first to the last pose (camera
+    frame); deps_total_deg: total change of ε.  Lengths are in the robot's unit.
+    """
+
+    q1: float
+    q2: float
+    c1: float
+    weights: tuple
+    poses: list
+    stress: np.ndarray
+    statuses: list
+    names: list
+    residuals: np.ndarray
+    iterations: np.ndarray
+    markers: np.ndarray = field(init=False)
+    deps_deg: np.ndarray = field(init=False)
+    dx_cm: np.ndarray = field(init=False)
+    dy_cm: np.ndarray = field(init=False)
+    displacement_cm: np.ndarray = field(init=False)
+    deps_total_deg: float = field(init=False)
+
+    def __post_init__(self):
+        self.markers = np.stack([p.markers for p in self.poses])
+        eps = np.array([p.eps for p in self.poses])
+        om = self.markers[:, OM]
+        k = np.arange(0, len(self.poses) - 2, 2)
+        self.deps_deg = eps[k + 2] - eps[k]
+        d = om[k + 2] - om[k]
+        c, s = np.cos(np.radians(eps[k])), np.sin(np.radians(eps[k]))
+        self.dx_cm = c * d[:, 0] + s * d[:, 1]        # R(−ε_k)·d, equation (44)
+        self.dy_cm = -s * d[:, 0] + c * d[:, 1]
+        self.displacement_cm = om[-1] - om[0]
+        self.deps_total_deg = float(eps[-1] - eps[0])
+
+    @property
+    def ok(self) -> bool:
+        """True when every solve of the gait converged."""
+        return all(s.ok for s in self.statuses)
+
+
+def _as_simulator(simulator, robot, weights):
+    if simulator is not None:
+        return simulator
+    return _default_simulator(robot if isinstance(robot, str) else robot, get_weights(weights))
+
+
+@functools.lru_cache(maxsize=32)
+def _default_simulator(robot, weights):
+    return PoseSimulator(robot, weights)
+
+
+def simulate_gait(q1: float, q2: float, c1: float = 1.0, cycles: int = 1, weights="schiller2020",
+                  robot="vS11", start: str | None = None, c1_fixed_only: bool = False,
+                  eps0_deg: float = 90.0, simulator: PoseSimulator | None = None,
+                  p1=(0.0, 0.0)) -> GaitResult:
+    """Simulate ``cycles`` cycles of the gait (q1, q2, c1) pose by pose (MODEL.md §4).
+
+    The references are gait.reference_sequence (start=None: A for q2 ≥ 0, B for
+    q2 < 0); the first pose is the forward kinematics of the first reference with
+    nominal lengths at heading ``eps0_deg``; every following pose is a warm-started
+    solve from the previous one.  ``weights`` are used for every solve (a given
+    ``simulator`` supplies the robot and solver).  Failed solves raise SolveError
+    unless the simulator has strict=False (then check ``result.ok``).
+    """
+    sim = _as_simulator(simulator, robot, weights)
+    w = get_weights(weights)
+    refs = reference_sequence(q1, q2, c1, cycles, start, c1_fixed_only)
+    poses = [sim.initial_pose(refs[0].alpha_deg, refs[0].fix, eps0_deg, p1)]
+    J, statuses, res, its = [0.0], [SolveStatus(CONVERGED, "initial pose", 0)], [0.0], [0]
+    hints = {}
+    for ref in refs[1:]:
+        key = tuple(ref.fix)
+        r = sim.step(poses[-1], ref.alpha_deg, ref.fix, weights=w, zero_hint=hints.get(key))
+        hints[key] = r.zero
+        poses.append(r.pose)
+        J.append(r.stress)
+        statuses.append(r.status)
+        res.append(r.residual)
+        its.append(r.iterations)
+    return GaitResult(float(q1), float(q2), float(c1), w, poses, np.array(J), statuses,
+                      [r.name for r in refs], np.array(res), np.array(its))
+
+
+def cycle_motion(q1: float, q2: float, c1: float = 1.0, weights="schiller2020", robot="vS11",
+                 simulator: PoseSimulator | None = None) -> tuple[float, float, float]:
+    """(Δε deg, Δx cm, Δy cm) of one cycle by the Figure 11 protocol of MODEL.md §4.
+
+    References [A, B, A] for q2 ≥ 0 and [B, A, B] for q2 < 0, heading 90° at the start,
+    the first pose the forward kinematics of the first reference with nominal lengths;
+    the motion is the change of ε and of OM's position (in the robot frame at the first
+    pose: Δx forward, Δy left) from the first to the last pose.
+    """
+    g = simulate_gait(q1, q2, c1, cycles=1, weights=weights, robot=robot, start=None,
+                      eps0_deg=90.0, simulator=simulator)
+    return float(g.deps_deg[0]), float(g.dx_cm[0]), float(g.dy_cm[0])
