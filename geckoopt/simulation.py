@@ -67,7 +67,7 @@ _KKT_TOL = 1e-6
 _SOLVER_OPTIONS = {
     # the epigraph optimum often sits at a cone apex (t_k = ‖r_k‖ = 0): keep ipopt from
     # stopping early on "acceptable" and let it use the exact Hessian
-    "ipopt": {"ipopt": {"tol": 1e-10, "acceptable_iter": 0, "max_iter": 80, "constr_viol_tol": 1e-10,
+    "ipopt": {"ipopt": {"tol": 1e-10, "acceptable_iter": 0, "max_iter": 100, "constr_viol_tol": 1e-10,
                         "bound_relax_factor": 0.0}},
     "sqpmethod": {"max_iter": 60, "tol_pr": 1e-10, "tol_du": 1e-9, "min_step_size": 1e-14,
                   "convexify_strategy": "regularize"},
@@ -310,11 +310,26 @@ class PoseSimulator:
         ng = prob.nlp["g"].numel()
         sol = solver(x0=xs, p=p, lbx=lbx, ubx=ubx, lbg=np.zeros(ng), ubg=np.zeros(ng))
         status = classify(solver.stats())
-        return np.array(sol["x"]).reshape(-1), status, max(status.iterations, 0), \
+        it = status.iterations if 0 <= status.iterations < 10**6 else 0  # failed early: no count
+        return np.array(sol["x"]).reshape(-1), status, it, \
             np.array(sol["lam_g"]).reshape(-1), prob
 
+    @staticmethod
+    def _admissible(zero, pattern):
+        """Held sets that leave the subproblem regular: with two or more fixed feet,
+        holding α = α_ref and ℓ = ℓ_nom fixes the shape (generically infeasible), and
+        holding α = α_ref and φ fixes ε twice (dependent rows)."""
+        if sum(pattern) >= 2 and "a" in zero and ("l" in zero or "o" in zero):
+            return False
+        return True
+
     def _active_set(self, pattern, xs, p, lbx, ubx, w, hint=None):
-        """Solve the paper form exactly (see the class docstring)."""
+        """Solve the paper form exactly (see the class docstring).
+
+        The admissible held sets are few (at most 5 for two fixed feet); the hint is
+        tried first and accepted when certified, otherwise every set is solved and the
+        certified point of least J is returned.
+        """
         prob0 = _problem(pattern, self.form, ())
         groups = [k for k in GROUPS if k != "o" or any(pattern)]
         wk = {k: w[_W_INDEX[k]] for k in groups}
@@ -327,69 +342,81 @@ class PoseSimulator:
         # exact global optimum J = 0 at a feasible start: nothing to solve
         if max(n0.values()) == 0.0 and self._violation(pattern, xs, p, lbx, ubx) <= 1e-12:
             return xs, SolveStatus(CONVERGED, "J = 0 at the start point", 0), 0, tuple(groups)
+        # J = 0 reachable (the reference pose fits the fixed feet exactly): all terms
+        # vanish, a point no smooth subproblem can certify; J ≥ 0 makes it the optimum
+        xz = self._zero_stress_pose(pattern, p)
+        if xz is not None:
+            return xz, SolveStatus(CONVERGED, "J = 0: the reference fits the fixed feet", 0), 0, tuple(groups)
         scale = {"l": 1e-9 * float(np.max(self.ell_nom)), "a": 1e-7, "o": 1e-7}
-        loose = {"l": 1e-3 * float(np.max(self.ell_nom)), "a": 0.1, "o": 0.1}   # deg for a, o
+        sets = [tuple(k for j, k in enumerate(groups) if m >> j & 1) for m in range(2 ** len(groups))]
+        sets = [z for z in sets if self._admissible(z, pattern) and all(wk[k] > 0 or k in z for k in groups)]
+        sets.sort(key=lambda z: (len(z) != 1, len(z)))
         if hint is not None:
-            zero = tuple(k for k in groups if k in hint)
-        else:
-            zero = tuple(k for k in groups if n0[k] <= scale[k] or wk[k] == 0.0)
-        seen, its, last = set(), 0, None
-        for _ in range(self.max_subproblems):
-            seen.add(zero)
-            x, status, it, lam, prob = self._solve(pattern, zero, xs, p, lbx, ubx)
+            h = tuple(k for k in groups if k in hint)
+            if h in sets:
+                sets.remove(h)
+                sets.insert(0, h)
+        best, its, last = None, 0, None
+        for i, zero in enumerate(sets):
+            x0 = self._off_kinks(prob0, xs, p, [k for k in groups if k not in zero and n0[k] <= scale[k]],
+                                 lbx, ubx)
+            x, status, it, lam, prob = self._solve(pattern, zero, x0, p, lbx, ubx)
             its += it
             last = status
             if not status.ok:
-                n = norms(x) if np.all(np.isfinite(x)) else {}
-                # a stalled solve near a kink: guess that the nearly vanished terms vanish
-                near = [k for k in groups if k not in zero and k in n and n[k] <= loose[k]]
-                if not near and n and any(k not in zero for k in groups):
-                    near = [min((k for k in groups if k not in zero), key=lambda k: n[k] / loose[k])]
-                if near:
-                    zero = tuple(k for k in groups if k in zero or k in near)
-                    xs = x
-                elif zero:   # the held set may be infeasible: release the last held term
-                    zero = zero[:-1]
-                    xs = self._nudge(prob0, x if np.all(np.isfinite(x)) else xs, p, None, lbx, ubx)
-                else:
-                    return x, SolveStatus(status.status, f"{status.solver_status} (Z=∅)", its), its, zero
-                if zero in seen:
-                    break
                 continue
             n = norms(x)
-            vanished = [k for k in groups if k not in zero and n[k] <= scale[k]]
-            if vanished:   # a free term reached its kink: hold it at zero
-                zero = tuple(k for k in groups if k in zero or k in vanished)
-                xs = x
-                if zero in seen:
-                    break
-                continue
-            ratio = {k: np.linalg.norm(lam[prob.group_rows[k]]) / wk[k] for k in zero if wk[k] > 0}
-            viol = {k: r for k, r in ratio.items() if r > 1.0 + 1e-7}
-            if not viol:
-                return x, SolveStatus(CONVERGED, f"{status.solver_status} (Z={{{','.join(zero)}}})", its), its, zero
-            k = max(viol, key=viol.get)   # release the most violated held term
-            direction = lam[prob.group_rows[k]]
-            zero = tuple(z for z in zero if z != k)
-            xs = self._nudge(prob0, x, p, (k, direction), lbx, ubx)
-            if zero in seen:
+            if any(n[k] <= scale[k] for k in groups if k not in zero):
+                continue        # a free term at its kink: that is another set's point
+            if any(np.linalg.norm(lam[prob.group_rows[k]]) > wk[k] * (1 + 1e-6) + 1e-9 for k in zero):
+                continue        # a held term would lower J if released
+            J = sum(wk[k] * n[k] for k in groups)
+            if best is None or J < best[0]:
+                best = (J, x, zero, status)
+            if i == 0 and hint is not None:
                 break
-        st = last.solver_status if last is not None else ""
-        return xs, SolveStatus(FAILED, f"active set did not settle ({st})", its), its, zero
+        if best is None:
+            st = last.solver_status if last is not None else ""
+            return xs, SolveStatus(FAILED, f"no certified optimum ({st})", its), its, ()
+        J, x, zero, status = best
+        return x, SolveStatus(CONVERGED, f"{status.solver_status} (Z={{{','.join(zero)}}})", its), its, zero
+
+    def _zero_stress_pose(self, pattern, p, tol=1e-10):
+        """The pose α = α_ref, ℓ = ℓ_nom placed on the fixed feet, if it keeps them (to
+        ``tol``) and their orientations (J = 0); else None.  Markers are
+        R(ε)·P(α, ℓ, 0, 0) + p1 (equation (18)), so the placement is a 2-D rigid fit."""
+        fixed = [k for k in range(4) if pattern[k]]
+        if not fixed:
+            return None
+        aref, lnom = p[12:17], p[20:25]
+        body = kinematics.markers(np.degrees(aref), lnom, 0.0)[list(FOOT_MARKER)][fixed]
+        target = p[0:8].reshape(4, 2)[fixed]
+        phi0 = np.radians(kinematics.foot_orientations(np.degrees(aref), 0.0))[fixed]
+        eps_all = p[8:12][fixed] - phi0             # heading that keeps each foot's orientation
+        eps = float(eps_all[0])
+        if np.max(np.abs(np.angle(np.exp(1j * (eps_all - eps))))) > tol:
+            return None
+        R = np.array([[np.cos(eps), -np.sin(eps)], [np.sin(eps), np.cos(eps)]])
+        p1 = target[0] - R @ body[0]
+        if np.max(np.linalg.norm(body @ R.T + p1 - target, axis=1)) > tol:
+            return None
+        return np.concatenate([aref, lnom, [eps], p1])
 
     @staticmethod
-    def _nudge(prob0, x, p, release, lbx, ubx):
-        """Move x off the kink of a released term (its norm is not differentiable at 0):
-        residual step δ = 1e-4·λ/‖λ‖, the direction in which J decreases."""
-        if release is None:
-            return np.clip(x + 1e-6, lbx, ubx)
-        k, lam = release
+    def _off_kinks(prob0, x, p, kinked, lbx, ubx):
+        """Move the start point off the kinks of free terms (‖r‖ is not differentiable at
+        r = 0): a residual step of 1e-3 (deg or length unit) along a fixed direction."""
+        if not kinked:
+            return x
         A = np.array(prob0.jac(x, p))
-        n_l, n_a = 5, 5
-        rows = {"l": slice(0, n_l), "a": slice(n_l, n_l + n_a), "o": slice(n_l + n_a, A.shape[0])}[k]
-        delta = 1e-4 * lam / max(np.linalg.norm(lam), 1e-300)
-        dx = np.linalg.lstsq(A[rows], delta, rcond=None)[0]
-        return np.clip(x + dx, lbx, ubx)
+        rows = {"l": slice(0, 5), "a": slice(5, 10), "o": slice(10, A.shape[0])}
+        x = x.copy()
+        for k in kinked:
+            m = A[rows[k]].shape[0]
+            delta = 1e-3 * np.linspace(1.0, -1.0, m) / max(np.linalg.norm(np.linspace(1.0, -1.0, m)), 1e-12) \
+                if m > 1 else np.array([1e-3])
+            x = x + np.linalg.lstsq(A[rows[k]], delta, rcond=None)[0]
+        return np.clip(x, lbx, ubx)
 
     # ---- many independent poses
     def step_many(self, prevs, alpha_refs_deg, fixes, weights=None, strict: bool | None = None):
