@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from geckoopt.gaitlaw import GaitLawModel  # noqa: E402
 
 Q1 = np.arange(30.0, 91.0, 10.0)
-Q2 = np.round(np.arange(-0.5, 0.51, 0.1), 10)
+Q2 = np.round(np.arange(-0.5, 0.51, 0.1), 10) + 0.0  # + 0.0: no "-0"
 SUPPLEMENT_MM = {2: 9.5, 4: 4.0}
 
 
