@@ -283,11 +283,15 @@ class GaitLawModel:
         if cons:
             Xg = self._check_grid(Xdata)
             G = np.vstack([self.constraint_rows(k, Xg) for k in cons])
+            # rows that vanish identically (e.g. output·q2 at q2 = 0) hold trivially and
+            # only make the QP degenerate; normalised rows give the solvers one scale
+            norm = np.linalg.norm(G, axis=1)
+            G = G[norm > 1e-12 * norm.max()] / norm[norm > 1e-12 * norm.max(), None]
             con.append(G @ c >= 0)
         prob = cp.Problem(obj, con)
         opts = {}
         if self.solver.upper() == "OSQP":
-            opts = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True)
+            opts = dict(eps_abs=1e-9, eps_rel=1e-9, max_iter=200000, polishing=True)
         try:
             prob.solve(solver=self.solver.upper(), verbose=False, **opts)
         except cp.error.SolverError as e:
