@@ -103,6 +103,9 @@ def test_constrained_fit_satisfies_its_constraints():
         assert (G @ m.scaled_coef_[k]).min() > -tol[k], c
         # the data make the unconstrained fit violate it, so the constraint did something
         assert (G @ free.scaled_coef_[k]).min() < -10 * tol[k], c
+    # an interior-point solver (Clarabel) finds the same optimum of the QP as OSQP
+    mc = GaitLawModel(order=4, constraints=cons, solver="CLARABEL").fit(prob.X, y)
+    np.testing.assert_allclose(mc.predict(prob.X), m.predict(prob.X), atol=1e-5 * np.abs(y).max())
     # the unconstrained output (dy) is the plain least-squares fit
     np.testing.assert_allclose(m.scaled_coef_[2], free.scaled_coef_[2])
     # constraints can only raise the residual
