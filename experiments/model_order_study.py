@@ -13,6 +13,7 @@ supplement's 9.5 mm (order 2) and 4 mm (order 4), and draws the heatmap of Figur
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -111,7 +112,7 @@ def main():
     if cache.exists() and not args.fresh:
         with h5py.File(cache, "r") as f:
             X, Y = f["X"][()], f["Y"][()]
-            fails = {}
+            fails = {tuple(k): v for k, v in json.loads(f.attrs.get("failures", "[]"))}
         print(f"simulated grid read from {cache} (use --fresh to re-simulate)")
     else:
         t = time.perf_counter()
@@ -121,6 +122,7 @@ def main():
             f.attrs["protocol"] = "MODEL.md §4: weights (0.1, 1, 10), vS11, c1 = 1, eps0 = 90 deg, [A,B,A] / [B,A,B]"
             write_dataset(f, "X", X, unit="deg|1", columns="q1, q2")
             write_dataset(f, "Y", Y, unit="deg|cm|cm", columns="deps, dx, dy")
+            f.attrs["failures"] = json.dumps([[list(k), v] for k, v in fails.items()])
     for (q1, q2), msg in fails.items():
         print(f"  simulation failed at q1={q1:g}, q2={q2:g}: {msg}")
     n_bad = int((~np.isfinite(Y).all(axis=1)).sum())
