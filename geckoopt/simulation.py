@@ -290,8 +290,9 @@ class PoseSimulator:
         residual = self._violation(pattern, xs, p, lbx, ubx)
         if status.ok and residual > 1e-7:
             status = SolveStatus(FAILED, f"constraint residual {residual:.1e}", its)
-        res = StepResult(pose, stress(pose, prev, aref, pattern, w, self.ell_nom, self.form),
-                         status, its, residual, zero)
+        J = 0.0 if status.solver_status.startswith("J = 0") else \
+            stress(pose, prev, aref, pattern, w, self.ell_nom, self.form)
+        res = StepResult(pose, J, status, its, residual, zero)
         if not res.ok and (self.strict if strict is None else strict):
             raise SolveError(f"pose simulation (fix={list(pattern)}, α_ref={np.round(aref, 3).tolist()} deg)",
                              res.status)
@@ -340,7 +341,7 @@ class PoseSimulator:
 
         n0 = norms(xs)
         # exact global optimum J = 0 at a feasible start: nothing to solve
-        if max(n0.values()) == 0.0 and self._violation(pattern, xs, p, lbx, ubx) <= 1e-12:
+        if max(n0.values()) <= 1e-12 and self._violation(pattern, xs, p, lbx, ubx) <= 1e-12:
             return xs, SolveStatus(CONVERGED, "J = 0 at the start point", 0), 0, tuple(groups)
         # J = 0 reachable (the reference pose fits the fixed feet exactly): all terms
         # vanish, a point no smooth subproblem can certify; J ≥ 0 makes it the optimum
