@@ -149,11 +149,18 @@ def test_cli_extract_fit_eval(tmp_path):
     r = run.invoke(main, ["gaitlaw", "extract", str(tmp_path / "recs.h5"), "-o", str(tmp_path / "cycles.json"), "--json"])
     assert r.exit_code == 0, r.output
     records = json.loads((tmp_path / "cycles.json").read_text())
+    assert json.loads(r.output) == records  # --json prints what -o .json stores
+    r = run.invoke(main, ["gaitlaw", "extract", str(tmp_path / "recs.h5"), "-o", str(tmp_path / "c2.h5"), "--json"])
+    assert r.exit_code == 0 and json.loads(r.output) == records
+    assert read_motions(tmp_path / "c2.h5")[0].q1 == records[0]["q1"]  # -o .h5 stays HDF5 with --json
     assert len(records) == 12 and {"q1", "q2", "c1", "deps_deg", "dx_cm", "dy_cm", "n_cycles", "dx_cm_std"} <= set(records[0])
     for src in ("cycles.h5", "cycles.json"):
         r = run.invoke(main, ["gaitlaw", "fit", str(tmp_path / src), "--order", "2", "--symmetric",
                               "-o", str(tmp_path / "law.h5")])
         assert r.exit_code == 0, r.output
+        r = run.invoke(main, ["gaitlaw", "fit", str(tmp_path / src), "--order", "2", "--symmetric",
+                              "-o", str(tmp_path / "law.json"), "--json"])
+        assert r.exit_code == 0 and json.loads(r.output)["coef"] == json.loads((tmp_path / "law.json").read_text())["coef"]
         r = run.invoke(main, ["gaitlaw", "eval", str(tmp_path / "law.h5"), "--q1", "80", "--q2", "0.2", "--json"])
         assert r.exit_code == 0, r.output
         out = json.loads(r.output)[0]

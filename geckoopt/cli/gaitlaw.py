@@ -61,8 +61,8 @@ def _load(paths, correct: bool):
 @cli.command("extract")
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
 @click.option("-o", "--output", default="cycles.h5", show_default=True, type=click.Path(dir_okay=False),
-              help="Per-gait table (HDF5; JSON records with --json).")
-@click.option("--json", "as_json", is_flag=True, help="Write JSON records (one per gait) instead of HDF5.")
+              help="Per-gait table: HDF5, or JSON records if the name ends in .json.")
+@click.option("--json", "as_json", is_flag=True, help="Print the JSON records (one per gait) instead of the table.")
 @click.option("--cm-per-px", type=float, default=None,
               help="Camera scale for logs in px (default: the recording's, 0.112 cm/px).")
 @click.option("--keep-first", is_flag=True, help="Keep the first cycle (Section 5.2 drops it).")
@@ -78,19 +78,38 @@ def extract_cmd(inputs, output, as_json, cm_per_px, keep_first, correct, min_cyc
         motions = extract(recs, cm_per_px=cm_per_px, drop_first=not keep_first, min_cycles=min_cycles)
     except ValueError as e:
         raise click.ClickException(str(e)) from None
+    attrs = dict(correct=bool(correct), drop_first=not keep_first,
+                 cm_per_px=float("nan") if cm_per_px is None else cm_per_px)
+    records = motions_to_records(motions)
+    if Path(output).suffix.lower() == ".json":
+        _write_text_atomic(output, json.dumps(records, indent=1))
+    else:
+        write_motions(output, motions, attrs)
+    if as_json:
+        click.echo(json.dumps(records, indent=1))
+        return
     click.echo(f"{'gait':<28} {'q1':>5} {'q2':>5} {'Δε/deg':>8} {'±':>5} {'Δx/cm':>7} {'±':>5} "
                f"{'Δy/cm':>7} {'±':>5} {'cycles':>6} {'dropped':>7}")
     for g in motions:
         dropped = g.drops.get("cycles_unmeasured", 0)
         click.echo(f"{g.name[-28:]:<28} {g.q1:5g} {g.q2:5g} {g.deps_deg:8.2f} {g.deps_deg_std:5.2f} "
                    f"{g.dx_cm:7.2f} {g.dx_cm_std:5.2f} {g.dy_cm:7.2f} {g.dy_cm_std:5.2f} {g.n_cycles:6d} {dropped:7d}")
-    attrs = dict(correct=bool(correct), drop_first=not keep_first,
-                 cm_per_px=float("nan") if cm_per_px is None else cm_per_px)
-    if as_json:
-        Path(output).write_text(json.dumps(motions_to_records(motions), indent=1))
-    else:
-        write_motions(output, motions, attrs)
     click.echo(f"wrote {output} ({len(motions)} gaits)")
+
+
+def _write_text_atomic(path, text: str) -> None:
+    import os
+    import tempfile
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def _read_table(path):
@@ -119,8 +138,9 @@ def _read_table(path):
 @click.option("--constraint", "constraints", multiple=True,
               help="OUTPUT:KIND[:VAR], e.g. dx:nonneg, dx:increasing:q1, deps:opposite_sign:q2 (cvxpy+OSQP).")
 @click.option("--weighted", is_flag=True, help="Weight each gait by 1/(std²/n) of its cycles.")
-@click.option("-o", "--output", default="law.h5", show_default=True, type=click.Path(dir_okay=False))
-@click.option("--json", "as_json", is_flag=True, help="Save as JSON instead of HDF5.")
+@click.option("-o", "--output", default="law.h5", show_default=True, type=click.Path(dir_okay=False),
+              help="The fitted law: HDF5, or JSON if the name ends in .json.")
+@click.option("--json", "as_json", is_flag=True, help="Print the fitted law as JSON instead of the table.")
 def fit_cmd(table, order, symmetric, constraints, weighted, output, as_json):
     """Fit the gait law of eq. (45) to a per-gait TABLE (from 'gaitlaw extract')."""
     from ..gaitlaw import GaitLawModel, weights_from_spread
@@ -134,9 +154,10 @@ def fit_cmd(table, order, symmetric, constraints, weighted, output, as_json):
         model = GaitLawModel(order=order, symmetric=symmetric, constraints=list(constraints)).fit(X, y, w)
     except (ValueError, SolveError) as e:
         raise click.ClickException(str(e)) from None
-    if as_json and Path(output).suffix.lower() != ".json":
-        output = str(Path(output).with_suffix(".json"))
-    model.save(output, fmt="json" if as_json else None)
+    model.save(output)
+    if as_json:
+        click.echo(json.dumps(model.to_dict(), indent=1))
+        return
     click.echo(f"order {order}{' symmetric' if symmetric else ''} fit to {len(X)} gaits; "
                f"rms residual Δε {model.residual_rms_[0]:.2f} deg, Δx {model.residual_rms_[1]:.2f} cm, "
                f"Δy {model.residual_rms_[2]:.2f} cm")
