@@ -240,10 +240,13 @@ def plot(r: SweepResult, out: Path) -> tuple[Path, Path]:
 
 # ------------------------------------------------------------------ run
 def run(q2_step=0.1, c1_step=0.1, cycles=2, workers=2, c1_fixed_only=True, q1=Q1,
-        weights=WEIGHTS, progress=True) -> SweepResult:
-    """Simulate the study grid: q1 × q2 ∈ [−0.5, 0.5] × c1 ∈ [0, 2] for every weight set."""
-    return sweep(list(q1), grid(q2_step, -0.5, 0.5), c1=grid(c1_step, 0.0, 2.0), weights=list(weights),
-                 cycles=cycles, c1_fixed_only=c1_fixed_only, workers=workers, progress=progress)
+        weights=WEIGHTS, progress=True, q2_values=None, c1_values=None) -> SweepResult:
+    """Simulate the study grid: q1 × q2 ∈ [−0.5, 0.5] × c1 ∈ [0, 2] for every weight set
+    (``q2_values`` / ``c1_values`` replace the stepped grids when given)."""
+    q2 = grid(q2_step, -0.5, 0.5) if q2_values is None else q2_values
+    c1 = grid(c1_step, 0.0, 2.0) if c1_values is None else c1_values
+    return sweep(list(q1), q2, c1=c1, weights=list(weights), cycles=cycles,
+                 c1_fixed_only=c1_fixed_only, workers=workers, progress=progress)
 
 
 def write(r: SweepResult, path: Path) -> None:
