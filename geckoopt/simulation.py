@@ -47,8 +47,11 @@ from .solvers import CONVERGED, FAILED, SolveError, SolveStatus, build_nlpsol, c
 __all__ = ["PoseSimulator", "StepResult", "GaitResult", "simulate_gait", "cycle_motion",
            "stress", "DEFAULT_SOLVER", "FORMS", "ELL_RANGE", "ALPHA_WINDOW_DEG"]
 
-DEFAULT_SOLVER = "ipopt"
-"""Default NLP solver, chosen by benchmarks/pose_simulation.py (see benchmarks/RESULTS.md)."""
+DEFAULT_SOLVER = "socp"
+"""Default solver, chosen by benchmarks/pose_simulation.py (see benchmarks/RESULTS.md)."""
+SOLVERS = ("socp", "ipopt", "sqpmethod", "fatrop")
+"""'socp': sequential conic programming (geckoopt.conic_sqp, Clarabel subproblems) on the
+exact sums of norms; the others: CasADi nlpsol on smooth held-set subproblems."""
 FORMS = ("paper", "squared")
 ELL_RANGE = (0.9, 1.1)
 """Bounds of the limb lengths relative to the nominal lengths (MODEL.md §3)."""
@@ -162,6 +165,49 @@ def _unfreeze(t):
     return {k: _unfreeze(v) if isinstance(v, tuple) and v and isinstance(v[0], tuple) else v for k, v in t}
 
 
+# ------------------------------------------------------------------ conic route ('socp')
+@functools.lru_cache(maxsize=None)
+def _feet_function() -> ca.Function:
+    """x (13) , y (8) -> feet [FL, FR, RL, RR] (8), their Jacobian (8×13) and the Hessian
+    of yᵀ·feet (13×13): everything nonlinear of the pose simulation, built once."""
+    xs = ca.SX.sym("x", _NX)
+    ys = ca.SX.sym("y", 8)
+    P = kinematics.marker_positions_sx(xs[0:5], xs[5:10], xs[10], xs[11:13])
+    feet = ca.vertcat(*[P[:, FOOT_MARKER[k]] for k in range(4)])
+    H = ca.hessian(ca.dot(ys, feet), xs)[0]
+    return ca.Function("feet_c_J_H", [xs, ys], [feet, ca.jacobian(feet, xs), H])
+
+
+@functools.lru_cache(maxsize=None)
+def _orientation_map():
+    """φ (rad) = M·α + ε + φ0 (MODEL.md §2 is affine in α and ε): (M (4×5), φ0 (4,))."""
+    f = kinematics.FOOT_ORIENTATIONS
+    phi0 = np.array(f(np.zeros(5), 0.0)).reshape(-1)
+    M = np.stack([np.array(f(np.eye(5)[i], 0.0)).reshape(-1) - phi0 for i in range(5)], axis=1)
+    return M, phi0
+
+
+def _terms(pattern, p, w):
+    """The terms (w_k, A_k, b_k) of J with r_k = A_k x − b_k: lengths, fixed feet's
+    orientations (deg), angles (deg); x = [α (rad), ℓ, ε (rad), p1]."""
+    M, phi0 = _orientation_map()
+    fixed = [k for k in range(4) if pattern[k]]
+    Z5 = np.zeros((5, 5))
+    A_l = np.hstack([Z5, np.eye(5), np.zeros((5, 3))])
+    A_a = _DEG * np.hstack([np.eye(5), Z5, np.zeros((5, 3))])
+    terms = {"l": (w[0], A_l, p[20:25]), "a": (w[2], A_a, _DEG * p[12:17])}
+    if fixed:
+        A_o = _DEG * np.hstack([M[fixed], np.zeros((len(fixed), 5)), np.ones((len(fixed), 1)),
+                                np.zeros((len(fixed), 2))])
+        terms["o"] = (w[1], A_o, _DEG * (p[8:12][fixed] - phi0[fixed]))
+    return {k: t for k, t in terms.items() if t[0] > 0}
+
+
+# step limit per iteration (rad for α and ε, length unit for ℓ and p1): keeps the first
+# steps, taken before any curvature is known, in the region where the linearisation holds
+_DELTA = np.r_[np.full(5, 0.5), np.full(5, np.inf), 0.5, 5.0, 5.0]
+
+
 # ------------------------------------------------------------------ the stress J
 def stress(pose: Pose, prev: Pose, alpha_ref_deg, fix, weights="schiller2020", ell_nom=None,
            form: str = "paper") -> float:
@@ -234,7 +280,11 @@ class PoseSimulator:
         self.strict = strict
         self._opts_key = _freeze(solver_options or {})
         self.ell_nom = self.robot.lengths
-        self._get((0, 1, 1, 0), ())  # fail early on a bad solver name; the rest lazily
+        if self.solver == "socp":
+            from .conic_sqp import ConicSQP
+            self._conic = ConicSQP(delta=_DELTA, **(solver_options or {}))
+        else:
+            self._get((0, 1, 1, 0), ())  # fail early on a bad solver name; the rest lazily
 
     def __repr__(self):
         return (f"PoseSimulator(robot={self.robot.name!r}, weights={self.weights}, "
@@ -281,7 +331,9 @@ class PoseSimulator:
         SolveError on a failed solve unless strict=False (then check ``result.ok``).
         """
         pattern, aref, w, p, xs, lbx, ubx = self._inputs(prev, alpha_ref_deg, fix, weights, x0)
-        if self.form == "squared":
+        if self.solver == "socp":
+            xs, status, its, zero = self._socp(pattern, xs, p, lbx, ubx, w)
+        elif self.form == "squared":
             xs, status, its = self._solve(pattern, (), xs, p, lbx, ubx)[0:3]
             zero = ()
         else:
@@ -297,6 +349,45 @@ class PoseSimulator:
             raise SolveError(f"pose simulation (fix={list(pattern)}, α_ref={np.round(aref, 3).tolist()} deg)",
                              res.status)
         return res
+
+    def _socp(self, pattern, xs, p, lbx, ubx, w):
+        """Sequential conic programming on the exact J (geckoopt.conic_sqp)."""
+        terms = _terms(pattern, p, w)
+        names = list(terms)
+
+        def vanishing(x):
+            return tuple(k for k in GROUPS if k in terms and
+                         np.linalg.norm(terms[k][1] @ x - terms[k][2]) <= 1e-7)
+        shortcut = self._zero_stress(pattern, xs, p, lbx, ubx)
+        if shortcut is not None:
+            return shortcut[0], shortcut[1], 0, tuple(k for k in GROUPS if k in terms)
+        rows = np.array([r for k in range(4) if pattern[k] for r in (2 * k, 2 * k + 1)], dtype=int)
+        target = p[0:8][rows]
+        F = _feet_function()
+
+        def constraints(x, y):
+            y8 = np.zeros(8)
+            if y is not None:
+                y8[rows] = y
+            feet, Jf, H = F(x, y8)
+            return (np.asarray(feet).reshape(-1)[rows] - target, np.asarray(Jf)[rows],
+                    None if y is None else np.asarray(H))
+        res = self._conic.solve(xs, [terms[k] for k in names], constraints, lbx, ubx,
+                                squared=self.form == "squared")
+        return res.x, res.status, res.status.iterations, vanishing(res.x)
+
+    def _zero_stress(self, pattern, xs, p, lbx, ubx):
+        """J = 0 exactly (the global minimum of either form): at the start point, or at the
+        reference pose placed on the fixed feet; (x, status) or None."""
+        prob0 = _problem(pattern, "paper", ())
+        r = prob0.residuals(xs, p)
+        if max(float(np.max(np.abs(np.array(v)))) if v.numel() else 0.0 for v in r) <= 1e-12 and \
+                self._violation(pattern, xs, p, lbx, ubx) <= 1e-12:
+            return xs, SolveStatus(CONVERGED, "J = 0 at the start point", 0)
+        xz = self._zero_stress_pose(pattern, p)
+        if xz is not None:
+            return xz, SolveStatus(CONVERGED, "J = 0: the reference fits the fixed feet", 0)
+        return None
 
     def _violation(self, pattern, xs, p, lbx, ubx) -> float:
         feet = kinematics.markers(np.degrees(xs[0:5]), xs[5:10], np.degrees(xs[10]), xs[11:13])
