@@ -183,6 +183,19 @@ def _jit_default() -> bool:
     return shutil.which("gcc") is not None or shutil.which("cc") is not None
 
 
+@functools.lru_cache(maxsize=None)
+def _jit_directory() -> str:
+    """A private folder for the JIT's C sources and objects (CasADi writes them to the
+    working directory otherwise), removed as a whole when the process ends (CasADi's own
+    cleanup would run after that, so it is off)."""
+    import atexit
+    import tempfile
+
+    d = tempfile.mkdtemp(prefix="geckoopt-jit-")
+    atexit.register(shutil.rmtree, d, True)
+    return d
+
+
 def _function(name, ins, outs, in_names, out_names, jit: bool):
     """A CasADi Function, JIT-compiled (C, -O2, IEEE arithmetic) if asked and possible."""
     f = ca.Function(name, ins, outs, in_names, out_names)
@@ -190,8 +203,9 @@ def _function(name, ins, outs, in_names, out_names, jit: bool):
         return f
     try:
         return ca.Function(name, ins, outs, in_names, out_names,
-                           {"jit": True, "compiler": "shell", "jit_cleanup": True,
-                            "jit_options": {"flags": ["-O2"], "verbose": False}})
+                           {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": name,
+                            "jit_options": {"flags": ["-O2"], "verbose": False, "cleanup": False,
+                                            "directory": _jit_directory()}})
     except Exception:  # no working compiler: the interpreted Function gives the same results
         return f
 
