@@ -58,7 +58,7 @@ class ConicSQP:
     ``pred_tol`` relative to 1 + J on the model decrease.
     """
 
-    def __init__(self, feas_tol=1e-10, step_tol=1e-8, pred_tol=1e-9, max_iter=60, delta=None,
+    def __init__(self, feas_tol=1e-10, step_tol=1e-8, pred_tol=1e-12, max_iter=60, delta=None,
                  clarabel_tol=1e-10):
         self.feas_tol, self.step_tol, self.pred_tol = feas_tol, step_tol, pred_tol
         self.max_iter = max_iter

@@ -175,7 +175,10 @@ def _feet_function() -> ca.Function:
     P = kinematics.marker_positions_sx(xs[0:5], xs[5:10], xs[10], xs[11:13])
     feet = ca.vertcat(*[P[:, FOOT_MARKER[k]] for k in range(4)])
     H = ca.hessian(ca.dot(ys, feet), xs)[0]
-    return ca.Function("feet_c_J_H", [xs, ys], [feet, ca.jacobian(feet, xs), H])
+    # one dense output per Function: the Python call overhead, not the arithmetic, dominates
+    cj = ca.densify(ca.horzcat(feet, ca.jacobian(feet, xs)))
+    return (ca.Function("feet_c_J", [xs], [cj]),
+            ca.Function("feet_c_J_H", [xs, ys], [ca.vertcat(cj, ca.horzcat(ca.SX.zeros(13, 1), ca.densify(H)))]))
 
 
 @functools.lru_cache(maxsize=None)
@@ -363,15 +366,16 @@ class PoseSimulator:
             return shortcut[0], shortcut[1], 0, tuple(k for k in GROUPS if k in terms)
         rows = np.array([r for k in range(4) if pattern[k] for r in (2 * k, 2 * k + 1)], dtype=int)
         target = p[0:8][rows]
-        F = _feet_function()
+        F_cj, F_cjh = _feet_function()
 
         def constraints(x, y):
+            if y is None:
+                cj = F_cj(x).full()
+                return cj[rows, 0] - target, cj[rows, 1:], None
             y8 = np.zeros(8)
-            if y is not None:
-                y8[rows] = y
-            feet, Jf, H = F(x, y8)
-            return (np.asarray(feet).reshape(-1)[rows] - target, np.asarray(Jf)[rows],
-                    None if y is None else np.asarray(H))
+            y8[rows] = y
+            out = F_cjh(x, y8).full()
+            return out[rows, 0] - target, out[rows, 1:], out[8:, 1:]
         res = self._conic.solve(xs, [terms[k] for k in names], constraints, lbx, ubx,
                                 squared=self.form == "squared")
         return res.x, res.status, res.status.iterations, vanishing(res.x)

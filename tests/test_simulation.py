@@ -26,8 +26,6 @@ def solved():
     return out
 
 
-@pytest.mark.xfail(reason="known: 3 of 30 (weights 89,10,5.9) get no certified optimum yet (see report)",
-                   strict=False)
 def test_all_random_problems_converge(solved):
     bad = [pr.name for pr, _, r in solved if not r.ok]
     assert not bad, bad
@@ -106,13 +104,70 @@ def test_reference_equal_to_pose_all_feet_fixed_stays_with_zero_stress():
     assert stress(r.pose, prev, prev.alpha, prev.fix) <= 1e-10
 
 
-def test_strict_raises_and_lenient_flags():
-    sim = PoseSimulator(strict=True, solver_options={"ipopt": {"max_iter": 1}})
+@pytest.mark.parametrize("solver,options", [("socp", {"max_iter": 1}), ("ipopt", {"ipopt": {"max_iter": 1}})])
+def test_strict_raises_and_lenient_flags(solver, options):
+    sim = PoseSimulator(strict=True, solver=solver, solver_options=options)
     prev = Pose.nominal([60, 20, 80, 60, 20], fix=(0, 1, 1, 0))
     with pytest.raises(SolveError):
         sim.step(prev, [10, 80, -80, 10, 80], (1, 0, 0, 1))
     r = sim.step(prev, [10, 80, -80, 10, 80], (1, 0, 0, 1), strict=False)
     assert not r.ok
+
+
+def test_conic_and_held_set_routes_agree(solved):
+    """Two independent exact methods for the non-smooth J (conic SQP; ipopt on held sets)
+    reach the same stress where the older held-set route certifies an optimum."""
+    n = 0
+    for pr, sim, r in solved[:8]:
+        other = PoseSimulator(weights=pr.weights, solver="ipopt", strict=False)
+        o = other.step(pr.prev, pr.alpha_ref_deg, pr.fix)
+        if o.ok:
+            n += 1
+            assert r.stress == pytest.approx(o.stress, rel=1e-6, abs=1e-9), pr.name
+            # J is flat to second order along some directions: the poses agree less closely
+            assert np.allclose(r.pose.as_vector(), o.pose.as_vector(), atol=1e-2), pr.name
+    assert n >= 5
+
+
+def test_feet_constraint_derivatives_match_finite_differences():
+    from geckoopt.simulation import _feet_function
+    F_cj, F_cjh = _feet_function()
+    rng = np.random.default_rng(1)
+    x = np.r_[np.radians([30, -20, 75, 5, 60]), 9.1 + rng.uniform(-0.5, 0.5, 5), 0.7, 1.0, -2.0]
+    y = rng.standard_normal(8)
+    out = F_cjh(x, y).full()
+    c, Jc, H = out[:8, 0], out[:8, 1:], out[8:, 1:]
+    assert np.allclose(F_cj(x).full(), out[:8])
+    feet = kinematics.markers(np.degrees(x[0:5]), x[5:10], np.degrees(x[10]), x[11:13])[list(FOOT_MARKER)]
+    assert np.allclose(c, feet.ravel(), atol=1e-12)
+    h = 1e-6
+    E = np.eye(13)
+    Jfd = np.stack([(F_cj(x + h * E[i]).full()[:, 0] - F_cj(x - h * E[i]).full()[:, 0]) / (2 * h)
+                    for i in range(13)], axis=1)
+    assert np.allclose(Jc, Jfd, atol=1e-7)
+    Hfd = np.stack([(y @ F_cj(x + h * E[i]).full()[:, 1:] - y @ F_cj(x - h * E[i]).full()[:, 1:]) / (2 * h)
+                    for i in range(13)], axis=1)
+    assert np.allclose(H, Hfd, atol=1e-6) and np.allclose(H, H.T, atol=1e-12)
+
+
+def test_squared_form_matches_ipopt_and_resists_feasible_perturbations():
+    """form='squared' (a different, smooth model): the conic route and ipopt reach the same
+    J, and feasible perturbations inside the bounds do not lower it."""
+    rng = np.random.default_rng(5)
+    for pr in PROBLEMS[:4]:
+        sim = PoseSimulator(weights=pr.weights, form="squared")
+        r = sim.step(pr.prev, pr.alpha_ref_deg, pr.fix)
+        o = PoseSimulator(weights=pr.weights, form="squared", solver="ipopt").step(pr.prev, pr.alpha_ref_deg, pr.fix)
+        assert r.stress == pytest.approx(o.stress, rel=1e-7), pr.name
+        x = r.pose.as_vector()
+        lo, hi = 0.9 * sim.ell_nom - 1e-12, 1.1 * sim.ell_nom + 1e-12
+        for _ in range(10):
+            y = _project(x + 1e-3 * rng.standard_normal(13) * np.r_[np.ones(5), np.zeros(5), 1, 0, 0], pr, sim.ell_nom)
+            if y is None or np.any(y[5:10] < lo) or np.any(y[5:10] > hi):
+                continue
+            Jy = stress(Pose.from_vector(y, pr.fix), pr.prev, pr.alpha_ref_deg, pr.fix, pr.weights, sim.ell_nom,
+                        form="squared")
+            assert Jy >= r.stress * (1 - 1e-9) - 1e-9, pr.name
 
 
 @pytest.mark.parametrize("q1,q2", [(60, 0.2), (80, 0.4), (90, 0.1)])
@@ -141,8 +196,6 @@ def test_gait_result_consistency():
         assert np.allclose(d, om[2 * k + 2] - om[2 * k])
 
 
-@pytest.mark.xfail(reason="known: a few gaits of the grid do not get a certified optimum yet (see report)",
-                   strict=False)
 def test_figure11_grid_converges():
     sim = PoseSimulator(weights=(0.1, 1, 10), strict=False)
     bad = []
