@@ -11,14 +11,26 @@ J is in the paper's units: angles in degrees, lengths in the robot's unit (cm).
 
 Formulation
 -----------
-``form='paper'`` (default) keeps the sums of Euclidean norms, made smooth without
-changing the minimiser by the epigraph form: minimise Σ f_k·t_k subject to t_k ≥ 0 and
-t_k² − ‖r_k‖² ≥ 0 (at the optimum t_k = ‖r_k‖).  ``form='squared'`` minimises the
-weighted sum of squared norms instead (a different, smooth model).
+``form='paper'`` (default) keeps the sums of Euclidean norms; ``form='squared'``
+minimises the weighted sum of squared norms instead (a different, smooth model).
 
-One NLP is built per fixation pattern (at most 16, built lazily and shared by every
-simulator of the process), so that free feet contribute no constraint rows at all
-(degenerate rows upset active-set QP solvers).  Everything else is a parameter of the
+All three residuals are affine in x = [α (rad), ℓ, ε (rad), p1] (φ of MODEL.md §2 is
+affine in α and ε); only the fixed-feet equalities are nonlinear.  The default solver
+``'socp'`` exploits that: sequential conic programming (geckoopt.conic_sqp) keeps every
+norm exact as a second-order cone (the epigraph t_k ≥ ‖r_k‖, convex, so no smoothing is
+needed) and linearises only the feet equalities; Clarabel solves each subproblem and its
+cone duals certify the KKT conditions of the non-smooth problem.  The nonlinear part is
+one CasADi Function (feet, Jacobian, Hessian of yᵀ·feet) built once per process.
+Exact J = 0 cases (the reference fits the fixed feet) are placed in closed form.
+
+The alternatives ``'ipopt'``, ``'sqpmethod'`` (qrqp) and ``'fatrop'`` solve smooth
+CasADi NLPs instead: for the paper form an enumeration of the "held" sets of terms fixed
+at zero by equalities, with a KKT certificate (the first implementation; slower, and it
+found no certified optimum on a few problems, see benchmarks/RESULTS.md).
+
+For the nlpsol routes one NLP is built per fixation pattern (at most 16, built lazily and
+shared by every simulator of the process), so that free feet contribute no constraint
+rows at all (degenerate rows upset active-set QP solvers).  Everything else is a parameter of the
 solver Function: previous feet positions and orientations, reference angles, weights,
 nominal lengths; bounds are inputs too.  Each solve starts from the previous pose.
 
@@ -44,7 +56,7 @@ from .pose import Pose
 from .robot import FOOT_MARKER, OM, Robot, get_robot, get_weights
 from .solvers import CONVERGED, FAILED, SolveError, SolveStatus, build_nlpsol, classify
 
-__all__ = ["PoseSimulator", "StepResult", "GaitResult", "simulate_gait", "cycle_motion",
+__all__ = ["PoseSimulator", "StepResult", "GaitResult", "simulate_gait", "cycle_motion", "SOLVERS",
            "stress", "DEFAULT_SOLVER", "FORMS", "ELL_RANGE", "ALPHA_WINDOW_DEG"]
 
 DEFAULT_SOLVER = "socp"
@@ -254,13 +266,15 @@ class PoseSimulator:
     """The pose simulation of MODEL.md §3, built once and called for every pose.
 
     robot: name ('vS11', 'v40') or Robot; weights: a name of robot.WEIGHT_SETS or
-    (f_l, f_o, f_a); solver: 'sqpmethod' (with qrqp, the default), 'ipopt' or 'fatrop';
+    (f_l, f_o, f_a); solver: 'socp' (sequential conic programming, the default), 'ipopt',
+    'sqpmethod' (with qrqp) or 'fatrop';
     form: 'paper' (sum of norms) or 'squared'; strict: raise SolveError on a failed
-    solve (default) or return flagged results; solver_options: merged into the
-    solver's options.  The CasADi solvers are shared between simulators with the same
+    solve (default) or return flagged results; solver_options: for 'socp' keyword
+    arguments of geckoopt.conic_sqp.ConicSQP (max_iter, feas_tol, ...), else merged into
+    the nlpsol options.  The CasADi solvers are shared between simulators with the same
     (form, solver, solver_options).
 
-    The paper form is solved exactly by an active set over the three terms: a term
+    With the nlpsol solvers the paper form is solved by an active set over the three terms: a term
     whose residual vanishes at the optimum (say ℓ = ℓ_nom) is held at zero by linear
     equalities, the others enter as smooth norms f_k·‖r_k‖.  The set is right when
     every free term's residual is non-zero and every held term's multiplier λ_k

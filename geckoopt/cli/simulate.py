@@ -31,7 +31,7 @@ def cli():
 @click.option("--robot", default="vS11", show_default=True, type=click.Choice(["vS11", "v40"]))
 @click.option("--cycles", type=int, default=1, show_default=True)
 @click.option("--start", type=click.Choice(["A", "B"]), default=None, help="First pose (default: A for q2 ≥ 0, B else).")
-@click.option("--solver", default=None, help="ipopt (default), sqpmethod or fatrop.")
+@click.option("--solver", default=None, help="socp (default), ipopt, sqpmethod or fatrop.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON (keys deps_deg, dx_cm, dy_cm, stress, status).")
 @click.option("--png", type=click.Path(dir_okay=False), default=None, help="Write a strip of the poses.")
 def gait(q1, q2, c1, c1_fixed_only, weights, robot, cycles, start, solver, as_json, png):
@@ -107,7 +107,7 @@ def _heatmaps(r, path):
             fig.colorbar(im, ax=ax, label=lab)
             ax.set_xlabel("q2")
             ax.set_ylabel("q1 (deg)")
-            ax.set_title(f"weights {tuple(r.weights[i])}, c1={r.c1[0]:g}", fontsize=9)
+            ax.set_title(f"weights {tuple(float(v) for v in r.weights[i])}, c1={r.c1[0]:g}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
