@@ -41,7 +41,7 @@ def slsqp_step(pr, ell_nom):
 def main():
     probs = gait_problems(N_POSES, seed=0)
     rows, times = [], {}
-    for solver in ("ipopt", "sqpmethod"):
+    for solver in ("socp", "ipopt", "sqpmethod"):
         sims = {}
         t_all, ok = [], 0
         for pr in probs:
@@ -68,12 +68,19 @@ def main():
         for q2 in np.round(np.arange(-0.5, 0.51, 0.1), 1) + 0.0:
             nbad += not simulate_gait(q1, q2, weights=(0.1, 1, 10), simulator=sim).ok
     t_grid = time.perf_counter() - t
+    from geckoopt.sweep import sweep
+    t = time.perf_counter()
+    sw = sweep(np.arange(30.0, 91.0, 10.0), np.round(np.arange(-0.5, 0.51, 0.1), 1) + 0.0,
+               weights=[(0.1, 1, 10)], workers=2, progress=False)
+    t_grid2 = time.perf_counter() - t
     body = ["| solver | poses | median ms/pose | ratio SLSQP/solver | converged % |", "|---|---|---|---|---|"]
     for name, n, ms, conv in rows:
         key = name.split()[0].lower()
+        key = key if key in times else 'slsqp'
         body.append(f"| {name} | {n} | {ms:.2f} | {times['slsqp'] / times.get(key, times['slsqp']):.1f} | {conv:.1f} |")
-    body.append(f"\nFigure 11 grid (77 gaits, weights 0.1/1/10, ipopt, serial): {t_grid:.2f} s, "
-                f"{nbad} gaits with a failed solve.")
+    body.append(f"\nFigure 11 grid (77 gaits, weights 0.1/1/10, default solver {sim.solver}): serial "
+                f"{t_grid:.2f} s, {nbad} gaits with a failed solve; geckoopt.sweep with 2 worker processes "
+                f"(incl. process start-up) {t_grid2:.2f} s, {int((~sw.converged).sum())} failed solves.")
     body.append("\nPoses: the steps of random real gaits (problems/pose_simulation.gait_problems, seed 0, "
                 "three weight sets in turn). SLSQP is run on the first poses only (its time per pose).")
     text = "\n".join(body)
