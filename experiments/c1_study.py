@@ -18,10 +18,14 @@ Definitions
 * A gait counts as converged only if every one of its solves converged (later poses start
   from earlier ones).  Non-converged gaits are masked (hatched grey in the figures),
   never shown as numbers, and counted in the printed summary.
-* Table 2 (the c1 with least stress per q1): for each weight set and q1, S(c1) = mean over
-  the q2 grid of the gait stress; the chosen c1 is argmin S over the c1 grid, among the c1
-  whose gaits converged for every q2 (a c1 with a failed gait has no S: it is skipped and
-  counted).  q2 = 0 does not depend on c1 (the term is c1·q1·q2), so it only shifts S.
+* Table 2 (the c1 with least stress per q1): for each weight set and q1, S(c1) = mean of
+  the gait stress over the steering magnitudes |q2| of the grid; the chosen c1 is argmin S
+  over the c1 grid.  The gait (q1, −q2) is the mirror image of (q1, q2) (same stress; the
+  sweep agrees to ~1e-5 relative), so a |q2| takes the mean of the converged gaits of ±q2
+  and a single failed gait costs nothing.  So that every c1 is compared on the same gaits,
+  a |q2| where both ±q2 failed for some c1 is left out of S for all c1 (counted in the
+  table); no c1 candidate is ever dropped.  q2 = 0 does not depend on c1 (the term is
+  c1·q1·q2), so it only shifts S.
 
 Which c1 variant
 ----------------
@@ -109,24 +113,50 @@ def gait_deps(r: SweepResult) -> np.ma.MaskedArray:
     return np.ma.masked_array(d, mask=~gait_converged(r) | ~np.isfinite(d))
 
 
-def stress_per_c1(r: SweepResult) -> np.ma.MaskedArray:
-    """S(c1) = mean over q2 of the gait stress, (nw, nc, n1); masked where any q2 failed."""
+def folded_stress(r: SweepResult) -> tuple[np.ndarray, np.ma.MaskedArray]:
+    """Gait stress folded over the mirror symmetry q2 → −q2 (the gait (q1, −q2) is the mirror
+    image of (q1, q2), so its stress is the same): (|q2| values (m,), (nw, nc, n1, m) masked
+    array, the mean of the converged ones of ±q2; masked only where both failed)."""
     s = gait_stress(r)
-    return np.ma.masked_array(s.data.mean(axis=-1), mask=s.mask.any(axis=-1))
+    aq = np.unique(np.abs(r.q2))
+    out = np.ma.masked_all(s.shape[:3] + (len(aq),))
+    for j, a in enumerate(aq):
+        out[..., j] = s[..., np.isclose(np.abs(r.q2), a)].mean(axis=-1)  # masked entries ignored
+    return aq, out
+
+
+def common_q2(r: SweepResult) -> tuple[np.ndarray, np.ndarray]:
+    """(|q2| values, (nw, n1, m) bool): the |q2| that converged (at q2 or −q2) for every c1."""
+    aq, f = folded_stress(r)
+    return aq, ~np.ma.getmaskarray(f).any(axis=1)
+
+
+def stress_per_c1(r: SweepResult) -> np.ma.MaskedArray:
+    """S(c1) = mean of the folded gait stress over the |q2| in ``common_q2``, (nw, nc, n1);
+    masked where that set has no |q2| > 0 (q2 = 0 does not depend on c1)."""
+    aq, f = folded_stress(r)
+    _, keep = common_q2(r)
+    nw, nc, n1, _ = f.shape
+    S = np.ma.masked_all((nw, nc, n1))
+    for i in range(nw):
+        for k in range(n1):
+            cols = keep[i, k]
+            if (cols & (aq > 0)).any():
+                S[i, :, k] = f.data[i, :, k][:, cols].mean(axis=-1)
+    return S
 
 
 def best_c1(r: SweepResult) -> tuple[np.ndarray, np.ndarray]:
-    """(c1 with least S per weight set and q1 (nw, n1), NaN where no c1 has all gaits
-    converged; number of c1 values skipped for a failed gait (nw, n1))."""
+    """(c1 with least S per weight set and q1 (nw, n1), NaN where no |q2| > 0 converged for
+    every c1; number of |q2| values left out of S for failed gaits (nw, n1))."""
     S = stress_per_c1(r)
     nw, _, n1 = S.shape
     best = np.full((nw, n1), np.nan)
     for i in range(nw):
         for k in range(n1):
-            col = S[i, :, k]
-            if col.count():
-                best[i, k] = r.c1[int(np.ma.argmin(col))]
-    return best, S.mask.sum(axis=1)
+            if S[i, :, k].count():
+                best[i, k] = r.c1[int(np.ma.argmin(S[i, :, k]))]
+    return best, (~common_q2(r)[1]).sum(axis=-1)
 
 
 # ------------------------------------------------------------------ report
@@ -147,7 +177,7 @@ def summary(r: SweepResult) -> str:
 def table2(r: SweepResult) -> str:
     """Table 2: the c1 with least stress per q1, ours beside the supplement's."""
     best, skipped = best_c1(r)
-    head = "f_l, f_o, f_a".ljust(22) + "".join(f"q1={q:g}".rjust(16) for q in r.q1)
+    head = "f_l, f_o, f_a".ljust(22) + "".join(f"q1={q:g}".rjust(22) for q in r.q1)
     lines = ["Table 2: c1 with least stress, ours (supplement)", head]
     for i, w in enumerate(r.weights):
         name = weight_name(w)
@@ -156,13 +186,13 @@ def table2(r: SweepResult) -> str:
         for k, q1 in enumerate(r.q1):
             ours = "none" if np.isnan(best[i, k]) else f"{best[i, k]:.2f}"
             if skipped[i, k]:
-                ours += f"[{skipped[i, k]}x]"
+                ours += f"[-{skipped[i, k]} |q2|]"
             j = Q1.index(float(q1)) if sup and float(q1) in Q1 else None
-            cells.append(f"{ours} ({sup[j] if j is not None else '-'})".rjust(16))
+            cells.append(f"{ours} ({sup[j] if j is not None else '-'})".rjust(22))
         label = ", ".join(f"{x:g}" for x in w)
         lines.append(label.ljust(22) + "".join(cells))
     lines.append(f"c1 grid {r.c1.min():g}..{r.c1.max():g} ({len(r.c1)} values); "
-                 "[nx]: n values of c1 skipped because a gait failed")
+                 "[-n |q2|]: n values of |q2| left out because the gaits at q2 and −q2 both failed for some c1")
     return "\n".join(lines)
 
 
@@ -263,7 +293,8 @@ def write(r: SweepResult, path: Path) -> None:
             f.attrs["study"] = "supplement Section 3.1 (Figure 4, Table 2): experiments/c1_study.py"
             f.attrs["gait_stress"] = (f"mean J over poses {2 * r.cycles - 1}..{2 * r.cycles} "
                                       "(the last cycle); a gait converged = all its solves converged")
-            f.attrs["table2"] = "argmin over c1 of the mean over q2 of the gait stress, c1 with all q2 converged"
+            f.attrs["table2"] = ("argmin over c1 of the mean gait stress over the |q2| (±q2 folded by "
+                                 "mirror symmetry, converged gaits only) converged for every c1")
         os.replace(tmp, path)
     finally:
         if tmp.exists():

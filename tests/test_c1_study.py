@@ -53,18 +53,20 @@ def test_table_argmin_matches_stored_array_and_masks_failures(result, tmp_path):
     assert best[0, 0] == c1[np.argmin(S[0, :, 0])] and skipped[0, 0] == 0
     assert f"{best[0, 0]:.2f}" in c1_study.table2(result)
 
-    # a failed solve masks its gait, removes that c1 from the table, and is counted
+    # a failed solve masks its gait; Table 2 then takes the mirror gait (q1, −q2) alone
     bad = copy.deepcopy(result)
     ib = int(np.argmin(S[0, :, 0]))
     bad.converged[0, ib, 0, 0, 2] = False
-    bad.stress[0, ib, 0, 0, :] = -1e9   # a garbage number must not win the argmin
+    bad.stress[0, ib, 0, 0, :] = -1e9   # a garbage number must not enter anything
     st = c1_study.gait_stress(bad)
     assert st.mask[0, ib, 0, 0] and st.mask.sum() == 1 and c1_study.gait_deps(bad).mask.sum() == 1
+    L = J[0, :, 0, :, 3:5].mean(-1)      # (c1, q2) last-cycle stress from the file
+    expect = [L[ic, 1] if ic == ib else L[ic].mean() for ic in range(len(C1))]
     best2, skipped2 = c1_study.best_c1(bad)
-    assert best2[0, 0] == C1[1 - ib] and skipped2[0, 0] == 1
+    assert best2[0, 0] == c1[np.argmin(expect)] and skipped2[0, 0] == 0
     assert "1 of 4 gaits NOT converged" in c1_study.summary(bad)
-    bad.converged[0, 1 - ib, 0, 1, 4] = False
-    assert np.isnan(c1_study.best_c1(bad)[0][0, 0]) and "none[2x]" in c1_study.table2(bad)
+    bad.converged[0, ib, 0, 1, 4] = False   # both ±q2 failed for one c1: no |q2| left to compare
+    assert np.isnan(c1_study.best_c1(bad)[0][0, 0]) and "none[-1 |q2|]" in c1_study.table2(bad)
 
     ps, pd = c1_study.plot(bad, tmp_path)
     assert ps.stat().st_size > 0 and pd.stat().st_size > 0
