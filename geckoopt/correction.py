@@ -59,13 +59,15 @@ from .robot import FOOT_MARKER, LEG_OF_FOOT, Robot, get_robot
 from .solvers import CONVERGED, FAILED, INFEASIBLE, MAX_ITER, build_nlpsol, classify, solver_names
 
 __all__ = [
-    "Weights", "DEFAULT_WEIGHTS", "FORMS", "SOLVERS", "STATUS_NAMES", "FLAG_NAMES",
+    "Weights", "DEFAULT_WEIGHTS", "FORMS", "SOLVERS", "DEFAULT_SOLVER", "STATUS_NAMES", "FLAG_NAMES",
     "UNDERDETERMINED", "NOT_CONVERGED", "PARTIAL", "CorrectionResult", "Corrector",
     "limb_angles", "sigma_paper", "objective_lsq",
 ]
 
 FORMS = ("lsq", "paper")
-SOLVERS = ("gn", "ipopt", "sqpmethod", "fatrop")
+SOLVERS = ("gn", "ipopt", "sqpmethod", "fatrop", "socp")
+DEFAULT_SOLVER = {"lsq": "gn", "paper": "socp"}
+"""The solver used when none is given, per form."""
 
 STATUS_NAMES = (CONVERGED, MAX_ITER, INFEASIBLE, FAILED, "not_solved")
 """Status code k of a frame is STATUS_NAMES[k]; 'not_solved' = flagged for too little data."""
@@ -312,6 +314,88 @@ def _nlpsol(solver: str, form: str) -> ca.Function:
     return cache[key]
 
 
+# ------------------------------------------------------------------ the lifted paper form ('socp')
+_NZ = 12           # lifted variables z: the corrected marker coordinates P̂ (x0, y0, x1, ...)
+
+
+@functools.lru_cache(maxsize=None)
+def _lifted_functions():
+    """The equality of the lifted paper form, built once: x = [m (8), z (12)],
+
+        c(x) = z − P̃(ℓ, α + β, ε̂, p̂1)    (equations (10), (13)),
+
+    with its Jacobian and the Hessian of yᵀc (only the m block is non-zero); the
+    measured angles α (rad) and lengths ℓ are inputs.  σ of equation (14) is then a
+    sum of norms of affine maps of x, the problem class of geckoopt.conic_sqp."""
+    x = ca.SX.sym("x", _NM + _NZ)
+    y = ca.SX.sym("y", _NZ)
+    a = ca.SX.sym("alpha", 5)
+    ell = ca.SX.sym("ell", 5)
+    P = kinematics.marker_positions_sx(a + x[2:7], ell, x[7], x[0:2])
+    c = x[_NM:] - ca.reshape(P, _NZ, 1)
+    Jc = ca.densify(ca.jacobian(c, x))
+    H = ca.densify(ca.hessian(ca.dot(y, c), x)[0])
+    f_c = ca.Function("correction_lifted_c", [x, a, ell], [c, Jc], ["x", "alpha", "ell"], ["c", "Jc"])
+    f_h = ca.Function("correction_lifted_ch", [x, y, a, ell], [c, Jc, H],
+                      ["x", "y", "alpha", "ell"], ["c", "Jc", "Hy"])
+    return f_c, f_h
+
+
+def _conic_solver():
+    """One ConicSQP per thread (it may keep state between calls)."""
+    conic = getattr(_TLS, "conic", None)
+    if conic is None:
+        from .conic_sqp import ConicSQP
+        conic = _TLS.conic = ConicSQP()
+    return conic
+
+
+def _lifted_problem(m0, par, free, weights: "Weights"):
+    """Start point, terms, constraints and bounds of the lifted paper form of one frame.
+
+    Translation invariance of the model is used to centre the frame: p̂1 and the tags
+    are shifted by the start's p̂1 (px-sized coordinates near 1000 would cost the
+    feasibility tolerance three digits).  Returns (x0, terms, constraints, lb, ub, shift).
+    """
+    f_c, f_h = _lifted_functions()
+    a, ell = par[24:29], par[36:41]
+    shift = m0[0:2].copy()
+    m = m0.copy()
+    m[0:2] = 0.0
+    x0 = np.concatenate([m, np.zeros(_NZ)])
+    x0[_NM:] = -np.asarray(f_c(x0, a, ell)[0]).reshape(-1)      # z = P̃(m0): a feasible start
+    n = x0.size
+    terms = []
+    seen = np.flatnonzero(par[12:24] > 0)                         # masked tag coordinates
+    if seen.size:
+        A = np.zeros((seen.size, n))
+        A[np.arange(seen.size), _NM + seen] = 1.0
+        terms.append((weights.w_x, A, (par[0:12] - np.tile(shift, 6))[seen]))      # ‖r_x‖
+    ang = np.flatnonzero(par[29:34] > 0)
+    if ang.size:
+        A = np.zeros((ang.size, n))
+        A[np.arange(ang.size), 2 + ang] = 1.0
+        terms.append((weights.w_alpha / _RAD, A, np.zeros(ang.size)))            # ‖r_α‖, per rad
+    if par[35] > 0:
+        # |wrap(ε̂ − ε)| is |ε̂ − ε − 2πk| on the branch k of the start (kept within ±π of ε)
+        b = par[34] + 2 * np.pi * np.round((m0[7] - par[34]) / (2 * np.pi))
+        A = np.zeros((1, n))
+        A[0, 7] = 1.0
+        terms.append((weights.w_eps / _RAD, A, np.array([b])))                   # |r_ε|
+    fixed = np.concatenate([free <= 0, np.zeros(_NZ, dtype=bool)])
+    lb = np.where(fixed, x0, -np.inf)
+    ub = np.where(fixed, x0, np.inf)
+
+    def constraints(x, y):
+        if y is None:
+            c, J = f_c(x, a, ell)
+            return np.asarray(c).reshape(-1), np.asarray(J), None
+        c, J, H = f_h(x, y, a, ell)
+        return np.asarray(c).reshape(-1), np.asarray(J), np.asarray(H)
+
+    return x0, terms, constraints, lb, ub, shift
+
+
 # ------------------------------------------------------------------ numeric side
 def limb_angles(alpha6) -> np.ndarray:
     """Equation (8): (N, 6) actuator angles → (N, 5) limb angles (actuator 3 dropped), deg."""
@@ -399,16 +483,19 @@ class Corrector:
                  rank_tol: float = 1e-12, jit: bool | None = None):
         if form not in FORMS:
             raise ValueError(f"unknown form {form!r}; choose from {', '.join(FORMS)}")
-        solver = solver or ("gn" if form == "lsq" else "ipopt")
+        solver = solver or DEFAULT_SOLVER[form]
         if solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
         if solver == "gn" and form != "lsq":
             raise ValueError("solver 'gn' (Gauss-Newton/LM) solves the 'lsq' form only; "
-                             "use ipopt, sqpmethod or fatrop for the 'paper' form")
+                             "use socp, ipopt or sqpmethod for the 'paper' form")
+        if solver == "socp" and form != "paper":
+            raise ValueError("solver 'socp' (sequential conic programming) solves the 'paper' form only; "
+                             "use gn (or ipopt, sqpmethod, fatrop) for the 'lsq' form")
         if solver == "fatrop" and form == "paper":
             raise ValueError("fatrop does not solve the 'paper' form here (its epigraph constraints "
                              "stall it); use ipopt or sqpmethod")
-        if solver != "gn" and solver not in solver_names():
+        if solver not in ("gn", "socp") and solver not in solver_names():
             raise ValueError(f"solver {solver!r} is not available in this CasADi build")
         if lengths is None:
             r = robot if isinstance(robot, Robot) else get_robot(robot, unit)
@@ -563,15 +650,27 @@ class Corrector:
         r = np.asarray(r).reshape(-1)
         return np.array([np.linalg.norm(r[:12]), np.linalg.norm(r[12:17]), abs(r[17])])
 
-    def _solve_nlp(self, m0, par, free):
+    def _solve_socp_one(self, m0, par, free):
+        x0, terms, constraints, lb, ub, shift = _lifted_problem(m0, par, free, self.weights)
+        res = _conic_solver().solve(x0, terms, constraints, lb, ub, squared=False)
+        m = res.x[:_NM].copy()
+        m[0:2] += shift
+        return m, _STATUS_CODE.get(res.status.status, _STATUS_CODE[FAILED]), max(res.status.iterations, 0)
+
+    def _solve_socp(self, m0, par, free):
+        return self._solve_nlp(m0, par, free, one=self._solve_socp_one)
+
+    def _solve_nlp(self, m0, par, free, one=None):
         n = m0.shape[0]
         out_m = np.empty_like(m0)
         status = np.empty(n, dtype=np.int64)
         iters = np.empty(n, dtype=np.int32)
 
+        one = one or self._solve_nlp_one
+
         def work(rows):
             for i in rows:
-                out_m[i], status[i], iters[i] = self._solve_nlp_one(m0[i], par[i], free[i])
+                out_m[i], status[i], iters[i] = one(m0[i], par[i], free[i])
 
         if self.workers == 1 or n < 2:
             work(range(n))
@@ -590,7 +689,7 @@ class Corrector:
         iters = np.zeros(n, dtype=np.int32)
         idx = np.flatnonzero(solvable)
         if idx.size:
-            solve = self._solve_gn if self.solver == "gn" else self._solve_nlp
+            solve = {"gn": self._solve_gn, "socp": self._solve_socp}.get(self.solver, self._solve_nlp)
             ms, st, it = solve(m0[idx], par[idx], free[idx])
             m[idx], status[idx], iters[idx] = ms, st, it
         return self._result(m, par, status, iters, solvable, unseen)
