@@ -70,7 +70,8 @@ class ConicSQP:
         s.tol_feas = clarabel_tol
         s.tol_ktratio = 1e-8
         s.max_iter = 60
-        self._settings = s
+        s.input_sparse_dropzeros = True   # the fixed sparsity stores zeros; Clarabel's KKT
+        self._settings = s                # factorisation failed on some of them
 
     # ------------------------------------------------------------ pieces
     @staticmethod
@@ -78,25 +79,28 @@ class ConicSQP:
         v = [w * (r @ r if squared else np.sqrt(r @ r)) for w, A, b in terms for r in [A @ x - b]]
         return float(sum(v))
 
-    def _project(self, x, constraints, lb, ub, iters=8):
-        """Minimum-norm Newton steps onto c = 0 over the variables not at a bound."""
+    def _project(self, x, constraints, lb, ub, y=None, iters=8):
+        """Minimum-norm Newton steps onto c = 0 over the variables not at a bound; returns
+        (x, ‖c(x)‖∞, constraints(x, y)) so that the caller reuses the last evaluation."""
         for _ in range(iters):
-            c, Jc, _ = constraints(x, None)
-            if c.size == 0 or np.max(np.abs(c)) <= self.feas_tol * 1e-2:
-                return x, (np.max(np.abs(c)) if c.size else 0.0)
+            ev = constraints(x, y)
+            c, Jc = ev[0], ev[1]
+            feas = float(np.max(np.abs(c))) if c.size else 0.0
+            if feas <= self.feas_tol * 1e-2:
+                return x, feas, ev
             free = (x > lb + 1e-14) & (x < ub - 1e-14)
             Jf = Jc[:, free]
             try:
                 dx = Jf.T @ np.linalg.solve(Jf @ Jf.T, c)
             except np.linalg.LinAlgError:
-                return x, np.inf
+                return x, np.inf, ev
             xn = x.copy()
             xn[free] -= dx
             x = np.clip(xn, lb, ub)
-        c = constraints(x, None)[0]
-        return x, float(np.max(np.abs(c))) if c.size else 0.0
+        ev = constraints(x, y)
+        return x, (float(np.max(np.abs(ev[0]))) if ev[0].size else 0.0), ev
 
-    def _restore(self, x, constraints, lb, ub, iters=100):
+    def _restore(self, x, constraints, lb, ub, y=None, iters=100):
         """A feasible point near x (the start may be far off c = 0 after clipping to the
         bounds): Levenberg-Marquardt on ½‖c‖² with the bounds enforced by clipping."""
         c, Jc, _ = constraints(x, None)
@@ -114,43 +118,32 @@ class ConicSQP:
                 mu *= 10
             else:
                 break
-        return self._project(x, constraints, lb, ub)
+        return self._project(x, constraints, lb, ub, y)
 
-    def _subproblem(self, x, c, Jc, H, terms, squared, lb, ub, delta):
-        n, nc, m = x.size, c.size, len(terms)
-        nt = 0 if squared else m
-        nz = n + nt
-        P = np.zeros((nz, nz))
-        P[:n, :n] = H
-        q = np.zeros(nz)
+    def _structure(self, n, nc, terms, squared):
+        """The subproblem matrices of one solve with their sparsity fixed: the constant
+        blocks (bounds, cones, the squared terms' AᵀA) are assembled once, each iteration
+        only writes ∇c and H into ``.data`` (scipy's COO → CSC conversion per iteration
+        cost more than the conic solve)."""
+        return _Structure(n, nc, terms, squared)
+
+    def _subproblem(self, st, x, c, Jc, H, terms, squared, lb, ub, delta):
+        n = x.size
+        P, q, A = st.P, st.q, st.A
+        P.data[:] = st.P_const + H[st.P_i, st.P_j]
         if squared:
-            for w, A, b in terms:
-                r = A @ x - b
-                P[:n, :n] += 2 * w * A.T @ A
-                q[:n] += 2 * w * A.T @ r
-        else:
-            q[n:] = [w for w, _, _ in terms]
-        rows, rhs, cones = [], [], []
-        if nc:
-            rows.append(np.hstack([Jc, np.zeros((nc, nt))]))
-            rhs.append(-c)
-            cones.append(clarabel.ZeroConeT(nc))
-        up = np.minimum(ub - x, delta)
-        lo = np.minimum(x - lb, delta)
-        E = np.hstack([np.eye(n), np.zeros((n, nt))])
-        rows += [E, -E]
-        rhs += [up, lo]
-        cones.append(clarabel.NonnegativeConeT(2 * n))
-        if not squared:
-            for k, (w, A, b) in enumerate(terms):
-                head = np.zeros((1, nz))
-                head[0, n + k] = -1.0
-                rows += [head, np.hstack([-A, np.zeros((A.shape[0], nt))])]
-                rhs += [np.zeros(1), A @ x - b]
-                cones.append(clarabel.SecondOrderConeT(1 + A.shape[0]))
-        Am = sp.csc_matrix(np.vstack(rows))
-        Pm = sp.csc_matrix(np.triu(P))
-        sol = clarabel.DefaultSolver(Pm, q, Am, np.concatenate(rhs), cones, self._settings).solve()
+            q[:n] = 0.0
+            for w, Ak, bk in terms:
+                q[:n] += 2 * w * (Ak.T @ (Ak @ x - bk))
+        if st.nc:
+            A.data[st.A_slots] = Jc.reshape(-1)[st.A_src]
+        b = st.b
+        b[:st.nc] = -c
+        b[st.nc:st.nc + n] = np.minimum(ub - x, delta)
+        b[st.nc + n:st.nc + 2 * n] = np.minimum(x - lb, delta)
+        for (w, Ak, bk), sl in zip(terms, st.cone_rows):
+            b[sl] = Ak @ x - bk
+        sol = clarabel.DefaultSolver(P, q, A, b, st.cones, self._settings).solve()
         ok = sol.status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
         z = np.asarray(sol.x)
         d = z[:n]
@@ -158,31 +151,53 @@ class ConicSQP:
             model = self.objective(x + d, terms, True) + 0.5 * d @ H @ d
         else:
             model = float(q[n:] @ z[n:]) + 0.5 * d @ H @ d
-        y = np.asarray(sol.z)[:nc]
+        y = np.asarray(sol.z)[:st.nc]
         return ok, str(sol.status), d, y, model
 
     # ------------------------------------------------------------ the iteration
-    def solve(self, x0, terms, constraints, lb, ub, squared=False, y0=None) -> ConicResult:
-        """terms: [(w_k, A_k, b_k)]; constraints(x, y) -> (c, ∇c, Σ y_i ∇²c_i or None)."""
+    def solve(self, x0, terms, constraints, lb, ub, squared=False, y0=None, starts=()) -> ConicResult:
+        """terms: [(w_k, A_k, b_k)]; constraints(x, y) -> (c, ∇c, Σ y_i ∇²c_i or None);
+        starts: further start points: each start is projected onto c = 0 and the feasible
+        one of least J is the first iterate (a start near the answer saves iterations)."""
         lb, ub = np.asarray(lb, float), np.asarray(ub, float)
         delta = np.full(x0.size, np.inf) if self.delta is None else np.asarray(self.delta, float)
-        x, feas = self._project(np.clip(np.asarray(x0, float), lb, ub), constraints, lb, ub)
-        if not feas <= self.feas_tol:
-            x, feas = self._restore(np.clip(np.asarray(x0, float), lb, ub), constraints, lb, ub)
-        if not feas <= self.feas_tol:
-            return ConicResult(x, np.zeros(0), np.nan, SolveStatus(INFEASIBLE, "no feasible start", 0),
-                               feas, np.nan, np.nan)
-        J = self.objective(x, terms, squared)
         y = None if y0 is None else np.asarray(y0, float)
+        feasible = []
+        for cand in (x0, *starts):
+            xc, fc, evc = self._project(np.clip(np.asarray(cand, float), lb, ub), constraints, lb, ub, y)
+            if fc <= self.feas_tol:
+                feasible.append((self.objective(xc, terms, squared), len(feasible), xc, fc, evc))
+        if not feasible:
+            x, feas, ev = self._restore(np.clip(np.asarray(x0, float), lb, ub), constraints, lb, ub, y)
+            if not feas <= self.feas_tol:
+                return ConicResult(x, np.zeros(0), np.nan, SolveStatus(INFEASIBLE, "no feasible start", 0),
+                                   feas, np.nan, np.nan)
+            feasible.append((self.objective(x, terms, squared), 0, x, feas, ev))
+        # least J first; a start whose iteration fails hands over to the next one
+        first, its = None, 0
+        for J, _, x, feas, ev in sorted(feasible, key=lambda t: t[:2]):
+            res = self._iterate(x, J, feas, ev, y, terms, constraints, lb, ub, squared, delta)
+            its += res.status.iterations
+            first = res if first is None else first
+            if res.status.ok:
+                if its != res.status.iterations:
+                    res = ConicResult(res.x, res.y, res.J, SolveStatus(res.status.status, res.status.solver_status,
+                                                                      its), res.feas, res.pred, res.step)
+                return res
+        return first
+
+    def _iterate(self, x, J, feas, ev, y, terms, constraints, lb, ub, squared, delta) -> ConicResult:
+        """The SQP iteration from a feasible x with J = J(x) and ev = constraints(x, y)."""
+        st = self._structure(x.size, ev[0].size, terms, squared)
         pred = step = np.inf
         for it in range(1, self.max_iter + 1):
-            c, Jc, Hy = constraints(x, y)
+            c, Jc, Hy = ev             # evaluated at x with the current multipliers y
             if Hy is None:
                 H = np.zeros((x.size, x.size))
             else:
                 lam, V = np.linalg.eigh(0.5 * (Hy + Hy.T))
                 H = (V * np.maximum(lam, 0.0)) @ V.T      # PSD part: the subproblem stays convex
-            ok, raw, d, y_new, model = self._subproblem(x, c, Jc, H, terms, squared, lb, ub, delta)
+            ok, raw, d, y_new, model = self._subproblem(st, x, c, Jc, H, terms, squared, lb, ub, delta)
             if not ok:
                 return ConicResult(x, y if y is not None else np.zeros(c.size), J,
                                    SolveStatus(FAILED, f"conic subproblem: {raw}", it), feas, pred, step)
@@ -194,7 +209,7 @@ class ConicSQP:
                                    feas, pred, step)
             s, accepted = 1.0, False
             while s >= 1e-10:
-                xt, ft = self._project(np.clip(x + s * d, lb, ub), constraints, lb, ub)
+                xt, ft, evt = self._project(np.clip(x + s * d, lb, ub), constraints, lb, ub, y)
                 if ft <= self.feas_tol:
                     Jt = self.objective(xt, terms, squared)
                     if Jt <= J - 1e-4 * s * max(pred, 0.0):
@@ -208,8 +223,66 @@ class ConicSQP:
                                        feas, pred, step)
                 return ConicResult(x, y, J, SolveStatus(FAILED, "line search failed", it), feas, pred, step)
             stalled = J - Jt <= 1e-13 * (1.0 + abs(J)) and pred <= 1e-7 * (1.0 + abs(J))
-            x, J, feas = xt, Jt, ft
+            x, J, feas, ev = xt, Jt, ft, evt
             if stalled:     # the interior-point noise floor of the subproblem is reached
                 return ConicResult(x, y, J, SolveStatus(CONVERGED, "KKT: decrease below noise level", it),
                                    feas, pred, step)
         return ConicResult(x, y, J, SolveStatus(MAX_ITER, "maximum iterations", self.max_iter), feas, pred, step)
+
+
+def _tracked_csc(rows, cols, shape):
+    """CSC matrix of the given entries and, per stored slot, the index of its entry."""
+    ids = np.arange(1, len(rows) + 1, dtype=float)
+    M = sp.csc_matrix((ids, (rows, cols)), shape=shape)
+    M.sort_indices()
+    return M, M.data.astype(np.int64) - 1
+
+
+class _Structure:
+    """Subproblem matrices of fixed sparsity (see ConicSQP._structure).  Variables
+    z = [d (n), t (one per cone, paper form)]; rows of A: ∇c·d = −c (zero cone),
+    ±d ≤ bounds (nonnegative cone), then per term (t_k, r_k(x + d)) in a second-order cone."""
+
+    def __init__(self, n, nc, terms, squared):
+        m = len(terms)
+        nt = 0 if squared else m
+        nz = n + nt
+        self.nc = nc
+        # P: the upper triangle of the n×n block (H is dense), plus Σ 2w AᵀA (squared form)
+        iu, ju = np.triu_indices(n)
+        P, order = _tracked_csc(iu, ju, (nz, nz))
+        self.P_i, self.P_j = iu[order], ju[order]
+        Q = np.zeros((n, n))
+        if squared:
+            for w, Ak, _ in terms:
+                Q += 2 * w * Ak.T @ Ak
+        self.P_const = Q[self.P_i, self.P_j]
+        self.P = P
+        self.q = np.zeros(nz)
+        if not squared:
+            self.q[n:] = [w for w, _, _ in terms]
+        # A: entries (row, col, value); the ∇c block first (its values change per iteration)
+        rows, cols, vals = [], [], []
+        r, cc = np.meshgrid(np.arange(nc), np.arange(n), indexing="ij")
+        rows.append(r.ravel()); cols.append(cc.ravel()); vals.append(np.zeros(nc * n))
+        I = np.arange(n)
+        rows += [nc + I, nc + n + I]; cols += [I, I]; vals += [np.ones(n), -np.ones(n)]
+        row = nc + 2 * n
+        cones = ([clarabel.ZeroConeT(nc)] if nc else []) + [clarabel.NonnegativeConeT(2 * n)]
+        self.cone_rows = []
+        if not squared:
+            for k, (w, Ak, _) in enumerate(terms):
+                rows.append(np.array([row])); cols.append(np.array([n + k])); vals.append(np.array([-1.0]))
+                ri, ci = np.nonzero(np.ones_like(Ak))
+                rows.append(row + 1 + ri); cols.append(ci); vals.append(-Ak[ri, ci])
+                self.cone_rows.append(slice(row + 1, row + 1 + Ak.shape[0]))
+                cones.append(clarabel.SecondOrderConeT(1 + Ak.shape[0]))
+                row += 1 + Ak.shape[0]
+        rows, cols, vals = (np.concatenate(v) for v in (rows, cols, vals))
+        A, order = _tracked_csc(rows, cols, (row, nz))
+        A.data = vals[order]
+        self.A = A
+        self.A_slots = np.nonzero(order < nc * n)[0]
+        self.A_src = order[self.A_slots]
+        self.b = np.zeros(row)
+        self.cones = cones

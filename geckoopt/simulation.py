@@ -390,8 +390,9 @@ class PoseSimulator:
             y8[rows] = y
             out = F_cjh(x, y8).full()
             return out[rows, 0] - target, out[rows, 1:], out[8:, 1:]
+        starts = [x for x in [self._reference_start(pattern, p, xs[10])] if x is not None]
         res = self._conic.solve(xs, [terms[k] for k in names], constraints, lbx, ubx,
-                                squared=self.form == "squared")
+                                squared=self.form == "squared", starts=starts)
         return res.x, res.status, res.status.iterations, vanishing(res.x)
 
     def _zero_stress(self, pattern, xs, p, lbx, ubx):
@@ -490,6 +491,28 @@ class PoseSimulator:
             return xs, SolveStatus(FAILED, f"no certified optimum ({st})", its), its, ()
         J, x, zero, status = best
         return x, SolveStatus(CONVERGED, f"{status.solver_status} (Z={{{','.join(zero)}}})", its), its, zero
+
+    def _reference_start(self, pattern, p, eps_near):
+        """A second start point: the reference pose (α_ref, ℓ_nom) placed on the fixed feet
+        by a least-squares rigid fit (one foot: its orientation gives ε).  A gait's steps
+        swing α by ~2·q1, far more than the step limit _DELTA, so this start (near the
+        answer when f_a dominates) saves the first SQP iterations; None without fixed feet."""
+        fixed = [k for k in range(4) if pattern[k]]
+        if not fixed:
+            return None
+        aref, lnom = p[12:17], p[20:25]
+        body = kinematics.markers(np.degrees(aref), lnom, 0.0)[list(FOOT_MARKER)][fixed]
+        target = p[0:8].reshape(4, 2)[fixed]
+        if len(fixed) == 1:
+            phi0 = np.radians(kinematics.foot_orientations(np.degrees(aref), 0.0))[fixed]
+            eps = float(p[8:12][fixed][0] - phi0[0])
+        else:   # 2-D Kabsch: the rotation that best maps the centred body feet onto the targets
+            bc, tc = body - body.mean(0), target - target.mean(0)
+            eps = float(np.arctan2(np.sum(bc[:, 0] * tc[:, 1] - bc[:, 1] * tc[:, 0]), np.sum(bc * tc)))
+        eps = float(eps_near + np.angle(np.exp(1j * (eps - eps_near))))  # φ are unwrapped: stay near ε_prev
+        R = np.array([[np.cos(eps), -np.sin(eps)], [np.sin(eps), np.cos(eps)]])
+        p1 = (target - body @ R.T).mean(0)
+        return np.concatenate([aref, lnom, [eps], p1])
 
     def _zero_stress_pose(self, pattern, p, tol=1e-10):
         """The pose α = α_ref, ℓ = ℓ_nom placed on the fixed feet, if it keeps them (to
