@@ -11,10 +11,10 @@ functions of one weighted residual vector
 
     r(m) = [w_x·(P̂ − P),  w_α·β,  w_ε·wrap(ε̂ − ε)]        (12 + 5 + 1 entries)
 
-* ``form='paper'``: σ(m) = ‖r_x‖ + ‖r_α‖ + |r_ε| of equation (14), solved in the
-  smooth epigraph form  min t1 + t2 + t3  s.t. t1² ≥ ‖r_x‖², t2² ≥ ‖r_α‖²,
-  t3 ≥ ±r_ε, t ≥ 0, which has the same minimiser (15) and no kink where a norm
-  vanishes;
+* ``form='paper'``: σ(m) = ‖r_x‖ + ‖r_α‖ + |r_ε| of equation (14), solved exactly
+  as a sum of norms by solver 'socp' (below), or by the NLP solvers in the smooth
+  epigraph form  min t1 + t2 + t3  s.t. t1² ≥ ‖r_x‖², t2² ≥ ‖r_α‖², t3 ≥ ±r_ε,
+  t ≥ 0, which has the same minimiser (15) and no kink where a norm vanishes;
 * ``form='lsq'`` (default): the squared norms ‖r_x‖² + ‖r_α‖² + r_ε².
 
 Weights (``Weights``): w_x per length unit (px for camera data), w_α and w_ε
@@ -39,6 +39,17 @@ iteration for the whole batch, the state stays in CasADi between calls.
 form) through :func:`geckoopt.solvers.build_nlpsol`, frame by frame, with one
 solver instance per worker thread (CasADi releases the GIL while it solves),
 so every frame has its own solver status and iteration count.
+
+``'socp'`` (default for ``form='paper'``) solves the paper form exactly, without
+the epigraph (whose constraint t2² ≥ ‖r_α‖² is degenerate at the usual minimiser
+β = 0, a cone apex: ipopt reaches σ there only to ~1e-5 relative, and stalls on
+some frames).  Lifting x = [m, z] with z the corrected marker coordinates and the
+equalities z − P̃(ℓ, α + β, ε̂, p̂1) = 0 makes every norm of equation (14) a norm of
+an affine map of x — w_x‖z_obs − P‖ (rows of missing tags removed), w_α‖β_obs‖,
+w_ε|ε̂ − ε − 2πk| (the branch k of the start) — which is the problem class of
+:class:`geckoopt.conic_sqp.ConicSQP` (sequential conic programming with Clarabel,
+converged = a KKT certificate of the non-smooth problem), frame by frame on the
+worker threads.
 
 Everything CasADi is built once per configuration and cached.
 """
@@ -474,8 +485,9 @@ class Corrector:
     robot: name ('vS11', 'v40') or Robot, with ``unit`` ('px' for camera data,
     'cm'); or give ``lengths`` (5 limb lengths ℓ of equation (9)) directly.
     weights: Weights or 'w_x,w_alpha,w_eps' (per length unit, per deg, per deg).
-    form: 'lsq' (default) or 'paper'; solver: 'gn' (lsq only), 'ipopt',
-    'sqpmethod', 'fatrop'; workers: threads.  max_iter applies to 'gn'.
+    form: 'lsq' (default) or 'paper'; solver: 'gn' (lsq only, default), 'socp'
+    (paper only, default), 'ipopt', 'sqpmethod', 'fatrop' (lsq only); workers:
+    threads.  max_iter applies to 'gn'.
     """
 
     def __init__(self, robot="vS11", unit: str = "px", lengths=None, weights=DEFAULT_WEIGHTS,
@@ -494,7 +506,7 @@ class Corrector:
                              "use gn (or ipopt, sqpmethod, fatrop) for the 'lsq' form")
         if solver == "fatrop" and form == "paper":
             raise ValueError("fatrop does not solve the 'paper' form here (its epigraph constraints "
-                             "stall it); use ipopt or sqpmethod")
+                             "stall it); use socp, ipopt or sqpmethod")
         if solver not in ("gn", "socp") and solver not in solver_names():
             raise ValueError(f"solver {solver!r} is not available in this CasADi build")
         if lengths is None:

@@ -65,6 +65,22 @@ def test_cli_json_summary(rec_file, tmp_path):
     assert r.exit_code != 0 and "lsq" in r.output
 
 
+def test_cli_paper_form_uses_the_exact_conic_solver(tmp_path):
+    rec = tmp_path / "small.h5"
+    write_recordings(rec, {"a": CorrectionFrames(n=40, seed=3, missing=0.05).recording()})
+    out = tmp_path / "c.h5"
+    r = CliRunner().invoke(main, ["correct", str(rec), "-o", str(out), "--form", "paper", "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.output.strip().splitlines()[-1])
+    assert s["frames"] == 40 and s["corrected"] + s["flagged"] == 40
+    with h5py.File(out, "r") as f:
+        assert f["a"].attrs["solver"] == "socp" and f["a"].attrs["form"] == "paper"
+    res = read_corrections(out)["a"]
+    assert int(res.corrected.sum()) == s["corrected"]
+    # every frame the data can fix is corrected (none hidden, none failed)
+    assert s["flagged"] == int((res.flags & 1).astype(bool).sum())
+
+
 def test_all_real_logs_are_corrected(data_dir):
     logs = pytest.importorskip("geckoopt.logs", reason="geckoopt.logs (issue 4) not available yet")
     files = sorted(Path(data_dir).rglob("*.csv"))

@@ -10,8 +10,10 @@ import click
 @click.argument("recordings", type=click.Path(exists=True, dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Output HDF5 file (one group per recording).")
-@click.option("--solver", type=click.Choice(["gn", "ipopt", "sqpmethod", "fatrop"]), default=None,
-              help="gn = Levenberg-Marquardt of the lsq form [default for lsq]; ipopt [default for paper].")
+@click.option("--solver", type=click.Choice(["gn", "socp", "ipopt", "sqpmethod", "fatrop"]), default=None,
+              help="gn = Levenberg-Marquardt of the lsq form [default for lsq]; socp = sequential conic "
+                   "programming of the paper form, exact [default for paper]; ipopt, sqpmethod (either "
+                   "form), fatrop (lsq).")
 @click.option("--form", type=click.Choice(["lsq", "paper"]), default="lsq", show_default=True,
               help="Objective: squared norms (lsq) or the paper's norms of equation (14).")
 @click.option("--weights", default="1,1,1", show_default=True,
