@@ -79,11 +79,13 @@ class ConicSQP:
         v = [w * (r @ r if squared else np.sqrt(r @ r)) for w, A, b in terms for r in [A @ x - b]]
         return float(sum(v))
 
-    def _project(self, x, constraints, lb, ub, y=None, iters=8):
+    def _project(self, x, lb, ub, y=None, iters=8):
         """Minimum-norm Newton steps onto c = 0 over the variables not at a bound; returns
-        (x, ‖c(x)‖∞, constraints(x, y)) so that the caller reuses the last evaluation."""
+        (x, ‖c(x)‖∞, constraints(x, y)) so that the caller reuses the last evaluation.
+        (Like every step of the iteration a generator: it yields (x, y) and is sent
+        constraints(x, y); see ``solve`` and ``solve_batch``.)"""
         for _ in range(iters):
-            ev = constraints(x, y)
+            ev = yield (x, y)
             c, Jc = ev[0], ev[1]
             feas = float(np.max(np.abs(c))) if c.size else 0.0
             if feas <= self.feas_tol * 1e-2:
@@ -97,13 +99,13 @@ class ConicSQP:
             xn = x.copy()
             xn[free] -= dx
             x = np.clip(xn, lb, ub)
-        ev = constraints(x, y)
+        ev = yield (x, y)
         return x, (float(np.max(np.abs(ev[0]))) if ev[0].size else 0.0), ev
 
-    def _restore(self, x, constraints, lb, ub, y=None, iters=100):
+    def _restore(self, x, lb, ub, y=None, iters=100):
         """A feasible point near x (the start may be far off c = 0 after clipping to the
         bounds): Levenberg-Marquardt on ½‖c‖² with the bounds enforced by clipping."""
-        c, Jc, _ = constraints(x, None)
+        c, Jc, _ = yield (x, None)
         f, mu = 0.5 * c @ c, 1e-3
         for _ in range(iters):
             if np.max(np.abs(c)) <= 1e-6:
@@ -111,14 +113,14 @@ class ConicSQP:
             g = Jc.T @ c
             while mu < 1e12:
                 xt = np.clip(x - np.linalg.solve(Jc.T @ Jc + mu * np.eye(x.size), g), lb, ub)
-                ct, Jt, _ = constraints(xt, None)
+                ct, Jt, _ = yield (xt, None)
                 if 0.5 * ct @ ct < f:
                     x, c, Jc, f, mu = xt, ct, Jt, 0.5 * ct @ ct, max(mu / 10, 1e-12)
                     break
                 mu *= 10
             else:
                 break
-        return self._project(x, constraints, lb, ub, y)
+        return (yield from self._project(x, lb, ub, y))
 
     def _structure(self, n, nc, terms, squared):
         """The subproblem matrices of one solve with their sparsity fixed: the constant
@@ -158,17 +160,58 @@ class ConicSQP:
     def solve(self, x0, terms, constraints, lb, ub, squared=False, y0=None, starts=()) -> ConicResult:
         """terms: [(w_k, A_k, b_k)]; constraints(x, y) -> (c, ∇c, Σ y_i ∇²c_i or None);
         starts: further start points: each start is projected onto c = 0 and the feasible
-        one of least J is the first iterate (a start near the answer saves iterations)."""
+        one of least J is the first iterate (a start near the answer saves iterations; if
+        the iteration from it fails, the next start is tried)."""
+        gen = self._solve(x0, terms, lb, ub, squared, y0, starts)
+        try:
+            request = next(gen)
+            while True:
+                request = gen.send(constraints(*request))
+        except StopIteration as stop:
+            return stop.value
+
+    def solve_batch(self, problems, evaluate) -> list:
+        """Independent problems in lock step: ``problems`` are dicts of the keyword
+        arguments of ``solve`` (without ``constraints``); ``evaluate(indices, requests)``
+        gets the pending (x, y) of several problems at once and returns their
+        constraints(x, y) (so that one vectorised call serves them all).  Each problem
+        follows exactly the iteration of ``solve``; an exception in one problem becomes its
+        FAILED result and does not touch the others."""
+        gens, results, pending = {}, [None] * len(problems), {}
+
+        def advance(i, value, first=False):
+            try:
+                pending[i] = next(gens[i]) if first else gens[i].send(value)
+            except StopIteration as stop:
+                results[i] = stop.value
+                pending.pop(i, None)
+            except (np.linalg.LinAlgError, ValueError, ArithmeticError) as err:
+                results[i] = ConicResult(np.asarray(problems[i]["x0"], float), np.zeros(0), np.nan,
+                                         SolveStatus(FAILED, f"{type(err).__name__}: {err}", 0), np.inf,
+                                         np.nan, np.nan)
+                pending.pop(i, None)
+        for i, pr in enumerate(problems):
+            gens[i] = self._solve(pr["x0"], pr["terms"], pr["lb"], pr["ub"], pr.get("squared", False),
+                                  pr.get("y0"), pr.get("starts", ()))
+            advance(i, None, first=True)
+        while pending:
+            idx = list(pending)
+            for i, ev in zip(idx, evaluate(idx, [pending[i] for i in idx])):
+                advance(i, ev)
+        return results
+
+    def _solve(self, x0, terms, lb, ub, squared=False, y0=None, starts=()):
+        """The iteration of ``solve`` as a generator (yields (x, y), is sent constraints(x, y))."""
         lb, ub = np.asarray(lb, float), np.asarray(ub, float)
         delta = np.full(x0.size, np.inf) if self.delta is None else np.asarray(self.delta, float)
         y = None if y0 is None else np.asarray(y0, float)
         feasible = []
         for cand in (x0, *starts):
-            xc, fc, evc = self._project(np.clip(np.asarray(cand, float), lb, ub), constraints, lb, ub, y)
+            xc, fc, evc = yield from self._project(np.clip(np.asarray(cand, float), lb, ub), lb, ub, y)
             if fc <= self.feas_tol:
                 feasible.append((self.objective(xc, terms, squared), len(feasible), xc, fc, evc))
         if not feasible:
-            x, feas, ev = self._restore(np.clip(np.asarray(x0, float), lb, ub), constraints, lb, ub, y)
+            x, feas, ev = yield from self._restore(np.clip(np.asarray(x0, float), lb, ub), lb, ub, y)
             if not feas <= self.feas_tol:
                 return ConicResult(x, np.zeros(0), np.nan, SolveStatus(INFEASIBLE, "no feasible start", 0),
                                    feas, np.nan, np.nan)
@@ -176,7 +219,7 @@ class ConicSQP:
         # least J first; a start whose iteration fails hands over to the next one
         first, its = None, 0
         for J, _, x, feas, ev in sorted(feasible, key=lambda t: t[:2]):
-            res = self._iterate(x, J, feas, ev, y, terms, constraints, lb, ub, squared, delta)
+            res = yield from self._iterate(x, J, feas, ev, y, terms, lb, ub, squared, delta)
             its += res.status.iterations
             first = res if first is None else first
             if res.status.ok:
@@ -186,7 +229,7 @@ class ConicSQP:
                 return res
         return first
 
-    def _iterate(self, x, J, feas, ev, y, terms, constraints, lb, ub, squared, delta) -> ConicResult:
+    def _iterate(self, x, J, feas, ev, y, terms, lb, ub, squared, delta):
         """The SQP iteration from a feasible x with J = J(x) and ev = constraints(x, y)."""
         st = self._structure(x.size, ev[0].size, terms, squared)
         pred = step = np.inf
@@ -209,7 +252,7 @@ class ConicSQP:
                                    feas, pred, step)
             s, accepted = 1.0, False
             while s >= 1e-10:
-                xt, ft, evt = self._project(np.clip(x + s * d, lb, ub), constraints, lb, ub, y)
+                xt, ft, evt = yield from self._project(np.clip(x + s * d, lb, ub), lb, ub, y)
                 if ft <= self.feas_tol:
                     Jt = self.objective(xt, terms, squared)
                     if Jt <= J - 1e-4 * s * max(pred, 0.0):

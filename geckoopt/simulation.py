@@ -223,6 +223,54 @@ def _terms(pattern, p, w):
 _DELTA = np.r_[np.full(5, 0.5), np.full(5, np.inf), 0.5, 5.0, 5.0]
 
 
+def _objective(x, terms, squared):
+    """J of MODEL.md §3 from the affine residuals (terms of ``_terms``)."""
+    v = 0.0
+    for w, A, b in terms.values():
+        r = A @ x - b
+        v += w * (r @ r if squared else np.sqrt(r @ r))
+    return float(v)
+
+
+def _vanishing(terms, x):
+    """The terms of J that vanish at x."""
+    return tuple(k for k in GROUPS if k in terms and np.linalg.norm(terms[k][1] @ x - terms[k][2]) <= 1e-7)
+
+
+_MAP_SIZES = (1, 2, 4, 8, 16, 32, 64, 128, 256)
+
+
+@functools.lru_cache(maxsize=None)
+def _mapped_feet(size: int) -> ca.Function:
+    """_feet_function()[1] mapped over ``size`` columns (built once per size)."""
+    return _feet_function()[1].map(size)
+
+
+def _batch_evaluator(metas):
+    """evaluate(indices, requests) for ConicSQP.solve_batch: the feet, their Jacobian and
+    the Hessian of yᵀ·feet of all requests in one mapped call (padded to a cached size;
+    a request without multipliers gets y = 0 and no Hessian)."""
+    def evaluate(indices, requests):
+        out = []
+        for lo in range(0, len(requests), _MAP_SIZES[-1]):
+            chunk = requests[lo:lo + _MAP_SIZES[-1]]
+            size = next(m for m in _MAP_SIZES if m >= len(chunk))
+            X = np.zeros((_NX, size))
+            Y = np.zeros((8, size))
+            for j, (i, (x, y)) in enumerate(zip(indices[lo:lo + len(chunk)], chunk)):
+                X[:, j] = x
+                if y is not None:
+                    Y[metas[i][1], j] = y
+            X[:, len(chunk):] = X[:, :1]
+            R = np.array(_mapped_feet(size)(X, Y).nonzeros()).reshape(size * 14, 21).T
+            for j, (i, (x, y)) in enumerate(zip(indices[lo:lo + len(chunk)], chunk)):
+                _, rows, target = metas[i]
+                blk = R[:, 14 * j:14 * j + 14]
+                out.append((blk[rows, 0] - target, blk[rows, 1:], None if y is None else blk[8:, 1:]))
+        return out
+    return evaluate
+
+
 # ------------------------------------------------------------------ the stress J
 def stress(pose: Pose, prev: Pose, alpha_ref_deg, fix, weights="schiller2020", ell_nom=None,
            form: str = "paper") -> float:
@@ -315,7 +363,7 @@ class PoseSimulator:
         return Pose(alpha_ref_deg, self.ell_nom, eps_deg, p1, fix)
 
     # ---- inputs
-    def _inputs(self, prev: Pose, alpha_ref_deg, fix, weights, x0: Pose | None):
+    def _inputs(self, prev: Pose, alpha_ref_deg, fix, weights, x0: Pose | None, geo=None):
         pattern = tuple(int(v) for v in np.asarray(fix).reshape(-1))
         if len(pattern) != 4 or any(v not in (0, 1) for v in pattern):
             raise ValueError(f"fix must be 4 flags 0/1 for FL, FR, RL, RR, got {fix!r}")
@@ -323,8 +371,8 @@ class PoseSimulator:
         if aref.shape != (5,) or not np.all(np.isfinite(aref)):
             raise ValueError(f"alpha_ref_deg needs 5 finite angles (deg), got {alpha_ref_deg!r}")
         w = self.weights if weights is None else get_weights(weights)
-        p = np.concatenate([prev.feet.reshape(-1), np.radians(prev.foot_orientations),
-                            np.radians(aref), w, self.ell_nom])
+        feet, phi = (prev.feet, prev.foot_orientations) if geo is None else geo[:2]
+        p = np.concatenate([np.reshape(feet, -1), np.radians(phi), np.radians(aref), w, self.ell_nom])
         start = prev if x0 is None else x0
         xs0 = np.concatenate([np.radians(start.alpha), start.ell, [np.radians(start.eps)], start.p1])
         lbx = np.concatenate([np.radians(aref - ALPHA_WINDOW_DEG), ELL_RANGE[0] * self.ell_nom,
@@ -355,31 +403,100 @@ class PoseSimulator:
             zero = ()
         else:
             xs, status, its, zero = self._active_set(pattern, xs, p, lbx, ubx, w, zero_hint)
+        return self._result(prev, pattern, aref, w, p, lbx, ubx, xs, status, its, zero, strict)
+
+    def _result(self, prev, pattern, aref, w, p, lbx, ubx, xs, status, its, zero, strict, feet=None) -> StepResult:
+        """The StepResult of a solve: pose, residual check, J (as ``stress``, from the affine
+        residuals); raises on failure if strict."""
         pose = self._pose(xs, pattern)
-        residual = self._violation(pattern, xs, p, lbx, ubx)
+        residual = self._violation(pattern, xs, p, lbx, ubx, feet)
         if status.ok and residual > 1e-7:
             status = SolveStatus(FAILED, f"constraint residual {residual:.1e}", its)
         J = 0.0 if status.solver_status.startswith("J = 0") else \
-            stress(pose, prev, aref, pattern, w, self.ell_nom, self.form)
+            _objective(xs, _terms(pattern, p, w), self.form == "squared")
         res = StepResult(pose, J, status, its, residual, zero)
         if not res.ok and (self.strict if strict is None else strict):
             raise SolveError(f"pose simulation (fix={list(pattern)}, α_ref={np.round(aref, 3).tolist()} deg)",
                              res.status)
         return res
 
-    def _socp(self, pattern, xs, p, lbx, ubx, w):
-        """Sequential conic programming on the exact J (geckoopt.conic_sqp)."""
-        terms = _terms(pattern, p, w)
-        names = list(terms)
+    def step_batch(self, prevs, alpha_refs_deg, fixes, weights=None, strict: bool | None = None) -> list:
+        """Independent steps solved side by side: the same answers as ``step`` for each
+        (prev, α_ref, fix) (the same iteration, problem by problem), but the nonlinear
+        evaluations of all unfinished problems are made in one mapped CasADi call per round,
+        which removes most of the per-call overhead (solver 'socp'; the nlpsol solvers loop
+        over ``step``).  ``weights``: None, one set, or one set per problem.  Every problem
+        keeps its own status; with strict (the default of the simulator) the first failed
+        problem raises SolveError after all are solved, else check ``result.ok``."""
+        n = len(prevs)
+        arefs = np.asarray(alpha_refs_deg, dtype=float).reshape(n, 5)
+        fixes = np.broadcast_to(np.asarray(fixes), (n, 4))
+        if weights is None or (len(weights) == 3 and not isinstance(weights, str)
+                               and all(isinstance(v, (int, float, np.number)) for v in weights)) \
+                or isinstance(weights, str):
+            weights = [weights] * n
+        if len(weights) != n:
+            raise ValueError(f"weights: one set or {n} sets, got {len(weights)}")
+        if self.solver != "socp":
+            return [self.step(pr, a, f, w, strict=strict) for pr, a, f, w in zip(prevs, arefs, fixes, weights)]
+        # the kinematics of all problems in four vectorised calls (a CasADi call per pose
+        # and quantity cost more than the solve itself)
+        PA = np.array([pr.alpha for pr in prevs])
+        PE = np.array([pr.eps for pr in prevs])
+        feet = kinematics.markers(PA, np.array([pr.ell for pr in prevs]), PE,
+                                  np.array([pr.p1 for pr in prevs])).reshape(n, 6, 2)[:, list(FOOT_MARKER)]
+        phi = kinematics.foot_orientations(PA, PE).reshape(n, 4)
+        aref_p = np.degrees(np.radians(arefs))   # α_ref as ``step`` recovers it from p: the same bits
+        body = kinematics.markers(aref_p, np.broadcast_to(self.ell_nom, (n, 5)), np.zeros(n)).reshape(
+            n, 6, 2)[:, list(FOOT_MARKER)]
+        phi0 = kinematics.foot_orientations(aref_p, np.zeros(n)).reshape(n, 4)
+        geos = [(feet[i], phi[i], body[i], phi0[i]) for i in range(n)]
+        setups, out = [], [None] * n
+        for i in range(n):
+            setups.append(self._inputs(prevs[i], arefs[i], fixes[i], weights[i], None, geos[i]))
+        problems, metas, index = [], [], []
+        for i, (pattern, aref, w, p, xs, lbx, ubx) in enumerate(setups):
+            prob = self._socp_problem(pattern, xs, p, lbx, ubx, w, geos[i])
+            if not isinstance(prob[0], dict):       # J = 0 in closed form
+                out[i] = prob
+            else:
+                problems.append(prob[0])
+                metas.append(prob[1])
+                index.append(i)
+        if problems:
+            evaluate = _batch_evaluator(metas)
+            for i, res, (terms, rows, target) in zip(index, self._conic.solve_batch(problems, evaluate), metas):
+                out[i] = (res.x, res.status, res.status.iterations, _vanishing(terms, res.x))
+        X = np.array([o[0] for o in out])
+        new_feet = kinematics.markers(np.degrees(X[:, 0:5]), X[:, 5:10], np.degrees(X[:, 10]), X[:, 11:13]).reshape(n, 6, 2)
+        results = [self._result(prevs[i], *setups[i][:4], *setups[i][5:], *out[i], strict=False, feet=new_feet[i])
+                   for i in range(n)]
+        if self.strict if strict is None else strict:
+            for res, (pattern, aref, *_) in zip(results, setups):
+                if not res.ok:
+                    raise SolveError(f"pose simulation (fix={list(pattern)}, α_ref={np.round(aref, 3).tolist()} deg)",
+                                     res.status)
+        return results
 
-        def vanishing(x):
-            return tuple(k for k in GROUPS if k in terms and
-                         np.linalg.norm(terms[k][1] @ x - terms[k][2]) <= 1e-7)
-        shortcut = self._zero_stress(pattern, xs, p, lbx, ubx)
+    def _socp_problem(self, pattern, xs, p, lbx, ubx, w, geo=None):
+        """The conic-SQP problem of one step: (problem dict of ConicSQP.solve_batch, (terms,
+        constraint rows, their targets)), or the closed-form answer (x, status, 0, zero)."""
+        terms = _terms(pattern, p, w)
+        shortcut = self._zero_stress(pattern, xs, p, lbx, ubx, geo)
         if shortcut is not None:
             return shortcut[0], shortcut[1], 0, tuple(k for k in GROUPS if k in terms)
         rows = np.array([r for k in range(4) if pattern[k] for r in (2 * k, 2 * k + 1)], dtype=int)
-        target = p[0:8][rows]
+        starts = [x for x in [self._reference_start(pattern, p, xs[10], geo)] if x is not None]
+        problem = {"x0": xs, "terms": [terms[k] for k in terms], "lb": lbx, "ub": ubx,
+                   "squared": self.form == "squared", "starts": starts}
+        return problem, (terms, rows, p[0:8][rows])
+
+    def _socp(self, pattern, xs, p, lbx, ubx, w):
+        """Sequential conic programming on the exact J (geckoopt.conic_sqp)."""
+        prob = self._socp_problem(pattern, xs, p, lbx, ubx, w)
+        if not isinstance(prob[0], dict):          # J = 0 in closed form
+            return prob
+        problem, (terms, rows, target) = prob
         F_cj, F_cjh = _feet_function()
 
         def constraints(x, y):
@@ -390,26 +507,24 @@ class PoseSimulator:
             y8[rows] = y
             out = F_cjh(x, y8).full()
             return out[rows, 0] - target, out[rows, 1:], out[8:, 1:]
-        starts = [x for x in [self._reference_start(pattern, p, xs[10])] if x is not None]
-        res = self._conic.solve(xs, [terms[k] for k in names], constraints, lbx, ubx,
-                                squared=self.form == "squared", starts=starts)
-        return res.x, res.status, res.status.iterations, vanishing(res.x)
+        res = self._conic.solve(constraints=constraints, **problem)
+        return res.x, res.status, res.status.iterations, _vanishing(terms, res.x)
 
-    def _zero_stress(self, pattern, xs, p, lbx, ubx):
+    def _zero_stress(self, pattern, xs, p, lbx, ubx, geo=None):
         """J = 0 exactly (the global minimum of either form): at the start point, or at the
         reference pose placed on the fixed feet; (x, status) or None."""
-        prob0 = _problem(pattern, "paper", ())
-        r = prob0.residuals(xs, p)
-        if max(float(np.max(np.abs(np.array(v)))) if v.numel() else 0.0 for v in r) <= 1e-12 and \
+        r = [A @ xs - b for _, A, b in _terms(pattern, p, np.ones(3)).values()]
+        if max(float(np.max(np.abs(v))) for v in r) <= 1e-12 and \
                 self._violation(pattern, xs, p, lbx, ubx) <= 1e-12:
             return xs, SolveStatus(CONVERGED, "J = 0 at the start point", 0)
-        xz = self._zero_stress_pose(pattern, p)
+        xz = self._zero_stress_pose(pattern, p, geo=geo)
         if xz is not None:
             return xz, SolveStatus(CONVERGED, "J = 0: the reference fits the fixed feet", 0)
         return None
 
-    def _violation(self, pattern, xs, p, lbx, ubx) -> float:
-        feet = kinematics.markers(np.degrees(xs[0:5]), xs[5:10], np.degrees(xs[10]), xs[11:13])
+    def _violation(self, pattern, xs, p, lbx, ubx, feet=None) -> float:
+        if feet is None:
+            feet = kinematics.markers(np.degrees(xs[0:5]), xs[5:10], np.degrees(xs[10]), xs[11:13])
         prev = p[0:8].reshape(4, 2)
         v = [np.linalg.norm(feet[FOOT_MARKER[k]] - prev[k]) for k in range(4) if pattern[k]]
         v += [np.max(np.maximum(lbx - xs, 0)), np.max(np.maximum(xs - ubx, 0))]
@@ -492,7 +607,7 @@ class PoseSimulator:
         J, x, zero, status = best
         return x, SolveStatus(CONVERGED, f"{status.solver_status} (Z={{{','.join(zero)}}})", its), its, zero
 
-    def _reference_start(self, pattern, p, eps_near):
+    def _reference_start(self, pattern, p, eps_near, geo=None):
         """A second start point: the reference pose (α_ref, ℓ_nom) placed on the fixed feet
         by a least-squares rigid fit (one foot: its orientation gives ε).  A gait's steps
         swing α by ~2·q1, far more than the step limit _DELTA, so this start (near the
@@ -501,10 +616,10 @@ class PoseSimulator:
         if not fixed:
             return None
         aref, lnom = p[12:17], p[20:25]
-        body = kinematics.markers(np.degrees(aref), lnom, 0.0)[list(FOOT_MARKER)][fixed]
+        body, phi0 = self._reference_geometry(p, geo)
+        body, phi0 = body[fixed], phi0[fixed]
         target = p[0:8].reshape(4, 2)[fixed]
         if len(fixed) == 1:
-            phi0 = np.radians(kinematics.foot_orientations(np.degrees(aref), 0.0))[fixed]
             eps = float(p[8:12][fixed][0] - phi0[0])
         else:   # 2-D Kabsch: the rotation that best maps the centred body feet onto the targets
             bc, tc = body - body.mean(0), target - target.mean(0)
@@ -514,7 +629,16 @@ class PoseSimulator:
         p1 = (target - body @ R.T).mean(0)
         return np.concatenate([aref, lnom, [eps], p1])
 
-    def _zero_stress_pose(self, pattern, p, tol=1e-10):
+    def _reference_geometry(self, p, geo=None):
+        """Feet (4, 2) and foot orientations (rad) of the reference pose (α_ref, ℓ_nom) at
+        ε = 0, p1 = 0 (``geo[2:]`` when precomputed for a batch)."""
+        if geo is not None:
+            return geo[2], np.radians(geo[3])
+        aref, lnom = p[12:17], p[20:25]
+        return (kinematics.markers(np.degrees(aref), lnom, 0.0)[list(FOOT_MARKER)],
+                np.radians(kinematics.foot_orientations(np.degrees(aref), 0.0)))
+
+    def _zero_stress_pose(self, pattern, p, tol=1e-10, geo=None):
         """The pose α = α_ref, ℓ = ℓ_nom placed on the fixed feet, if it keeps them (to
         ``tol``) and their orientations (J = 0); else None.  Markers are
         R(ε)·P(α, ℓ, 0, 0) + p1 (equation (18)), so the placement is a 2-D rigid fit."""
@@ -522,9 +646,9 @@ class PoseSimulator:
         if not fixed:
             return None
         aref, lnom = p[12:17], p[20:25]
-        body = kinematics.markers(np.degrees(aref), lnom, 0.0)[list(FOOT_MARKER)][fixed]
+        body, phi0 = self._reference_geometry(p, geo)
+        body, phi0 = body[fixed], phi0[fixed]
         target = p[0:8].reshape(4, 2)[fixed]
-        phi0 = np.radians(kinematics.foot_orientations(np.degrees(aref), 0.0))[fixed]
         eps_all = p[8:12][fixed] - phi0             # heading that keeps each foot's orientation
         eps = float(eps_all[0])
         if np.max(np.abs(np.angle(np.exp(1j * (eps_all - eps))))) > tol:
