@@ -74,7 +74,7 @@ def main():
         solvable = ref._rank_ok(m0, par, free)
         # the slow solvers get an evenly spaced subset of the solvable frames
         sub = np.flatnonzero(solvable)[np.linspace(0, solvable.sum() - 1, n_slow).astype(int)]
-        cob = np.flatnonzero(solvable)[np.linspace(0, solvable.sum() - 1, n_cob).astype(int)]
+        cob = sub[np.linspace(0, len(sub) - 1, n_cob).astype(int)]   # COBYLA frames ⊂ slow frames
 
         t_cob, (m_cob, fev) = _timed(lambda: cobyla_paper(par[cob], m0[cob]), 1)
         fps_cob = len(cob) / t_cob
@@ -83,7 +83,8 @@ def main():
         configs = [("gn", "lsq", dict(jit=True), n, 5), ("gn", "lsq", dict(jit=False), n, 3),
                    ("gn", "lsq", dict(jit=True, workers=1), n, 3),
                    ("ipopt", "lsq", {}, len(sub), 1), ("sqpmethod", "lsq", {}, len(sub), 1),
-                   ("fatrop", "lsq", {}, len(sub), 1), ("ipopt", "paper", {}, len(sub), 1),
+                   ("fatrop", "lsq", {}, len(sub), 1), ("socp", "paper", {}, len(sub), 1),
+                   ("socp", "paper", dict(workers=1), len(sub), 1), ("ipopt", "paper", {}, len(sub), 1),
                    ("sqpmethod", "paper", {}, len(sub), 1)]
         results = {}
         for solver, form, kw, count, rep in configs:
@@ -102,14 +103,18 @@ def main():
         both = ip_res.corrected & gn_res.corrected[ip_idx]
         rel = np.abs(gn_res.objective[ip_idx][both] - ip_res.objective[both]) / ip_res.objective[both]
         pap, pidx = results[("ipopt", "paper")]
-        # σ of the COBYLA frames vs ipopt on the paper form, where the same frame was solved by both
-        common = np.intersect1d(cob, pidx)
-        s_ip = pap.sigma[np.searchsorted(pidx, common)]
-        s_cb = sig_cob[np.searchsorted(cob, common)]
+        soc, _ = results[("socp", "paper")]
+        # paper form: socp's σ relative to ipopt's where both converged (negative: socp lower)
+        bp = soc.corrected & pap.corrected
+        rp = (soc.sigma[bp] - pap.sigma[bp]) / pap.sigma[bp]
+        # σ of the COBYLA frames (a subset of the slow solvers' frames) relative to socp's
+        at = np.searchsorted(pidx, cob)
+        rc = (sig_cob - soc.sigma[at]) / soc.sigma[at]
         notes.append(f"- {label}: gn vs ipopt (lsq) objective, max relative difference over {both.sum()} frames: "
-                     f"{rel.max():.1e} (median {np.median(rel):.1e}); COBYLA {len(cob)} frames, "
-                     f"{fev / len(cob):.0f} evaluations per frame, its σ minus ipopt's (paper form) on "
-                     f"{len(common)} common frames: median {np.median(s_cb - s_ip):+.1e}, max {np.max(s_cb - s_ip):+.1e}")
+                     f"{rel.max():.1e} (median {np.median(rel):.1e}); paper form, (σ_socp − σ_ipopt)/σ_ipopt "
+                     f"over {bp.sum()} frames both converged: median {np.median(rp):+.1e}, min {rp.min():+.1e}, "
+                     f"max {rp.max():+.1e}; COBYLA {len(cob)} frames, {fev / len(cob):.0f} evaluations per frame, "
+                     f"(σ_COBYLA − σ_socp)/σ_socp: median {np.median(rc):+.1e}, min {rc.min():+.1e}")
         rows.append((label, "COBYLA (scipy, reference)", "paper", len(cob), fps_cob, 1.0, len(cob), float("nan")))
 
     lines = ["| frames | solver | form | n | frames/s | × COBYLA | converged | median iterations |",
