@@ -72,6 +72,7 @@ class ConicSQP:
         s.max_iter = 60
         s.input_sparse_dropzeros = True   # the fixed sparsity stores zeros; Clarabel's KKT
         self._settings = s                # factorisation failed on some of them
+        self._structures = {}
 
     # ------------------------------------------------------------ pieces
     @staticmethod
@@ -126,8 +127,16 @@ class ConicSQP:
         """The subproblem matrices of one solve with their sparsity fixed: the constant
         blocks (bounds, cones, the squared terms' AᵀA) are assembled once, each iteration
         only writes ∇c and H into ``.data`` (scipy's COO → CSC conversion per iteration
-        cost more than the conic solve)."""
-        return _Structure(n, nc, terms, squared)
+        cost more than the conic solve).  Cached per structure (sizes, weights, A_k): the
+        arrays are rewritten by every subproblem, which is solved before the next one is
+        assembled, so problems of a batch may share them."""
+        key = (n, nc, bool(squared), tuple((float(w), A.shape, A.tobytes()) for w, A, _ in terms))
+        st = self._structures.get(key)
+        if st is None:
+            if len(self._structures) >= 256:
+                self._structures.clear()
+            st = self._structures[key] = _Structure(n, nc, terms, squared)
+        return st
 
     def _subproblem(self, st, x, c, Jc, H, terms, squared, lb, ub, delta):
         n = x.size

@@ -56,7 +56,7 @@ from .pose import Pose
 from .robot import FOOT_MARKER, OM, Robot, get_robot, get_weights
 from .solvers import CONVERGED, FAILED, SolveError, SolveStatus, build_nlpsol, classify
 
-__all__ = ["PoseSimulator", "StepResult", "GaitResult", "simulate_gait", "cycle_motion", "SOLVERS",
+__all__ = ["PoseSimulator", "StepResult", "GaitResult", "simulate_gait", "simulate_gaits", "cycle_motion", "SOLVERS",
            "stress", "DEFAULT_SOLVER", "FORMS", "ELL_RANGE", "ALPHA_WINDOW_DEG"]
 
 DEFAULT_SOLVER = "socp"
@@ -774,6 +774,43 @@ def simulate_gait(q1: float, q2: float, c1: float = 1.0, cycles: int = 1, weight
         its.append(r.iterations)
     return GaitResult(float(q1), float(q2), float(c1), w, poses, np.array(J), statuses,
                       [r.name for r in refs], np.array(res), np.array(its))
+
+
+def simulate_gaits(gaits, simulator: PoseSimulator | None = None, robot="vS11") -> list:
+    """Simulate independent gaits side by side: ``gaits`` is a list of dicts of the keyword
+    arguments of ``simulate_gait`` (q1, q2 and optionally c1, cycles, weights, start,
+    c1_fixed_only, eps0_deg, p1).  With solver 'socp' the k-th steps of all gaits are one
+    ``step_batch`` (the same poses as ``simulate_gait``, gait by gait); other solvers run the
+    gaits one after the other.  Returns one GaitResult per gait; failures as in
+    ``simulate_gait`` (SolveError if the simulator is strict, after the round of steps)."""
+    sim = simulator if simulator is not None else _default_simulator(robot, get_weights("schiller2020"))
+    specs = [dict(g) for g in gaits]
+    for g in specs:
+        g.setdefault("weights", "schiller2020")
+    if sim.solver != "socp":
+        return [simulate_gait(simulator=sim, **g) for g in specs]
+    ws = [get_weights(g["weights"]) for g in specs]
+    refs = [reference_sequence(g["q1"], g["q2"], g.get("c1", 1.0), g.get("cycles", 1), g.get("start"),
+                               g.get("c1_fixed_only", False)) for g in specs]
+    poses = [[sim.initial_pose(r[0].alpha_deg, r[0].fix, g.get("eps0_deg", 90.0), g.get("p1", (0.0, 0.0)))]
+             for r, g in zip(refs, specs)]
+    J = [[0.0] for _ in specs]
+    statuses = [[SolveStatus(CONVERGED, "initial pose", 0)] for _ in specs]
+    res = [[0.0] for _ in specs]
+    its = [[0] for _ in specs]
+    for k in range(1, max(len(r) for r in refs)):
+        active = [i for i, r in enumerate(refs) if len(r) > k]
+        out = sim.step_batch([poses[i][-1] for i in active], [refs[i][k].alpha_deg for i in active],
+                             [refs[i][k].fix for i in active], weights=[ws[i] for i in active])
+        for i, r in zip(active, out):
+            poses[i].append(r.pose)
+            J[i].append(r.stress)
+            statuses[i].append(r.status)
+            res[i].append(r.residual)
+            its[i].append(r.iterations)
+    return [GaitResult(float(g["q1"]), float(g["q2"]), float(g.get("c1", 1.0)), w, poses[i], np.array(J[i]),
+                       statuses[i], [r.name for r in refs[i]], np.array(res[i]), np.array(its[i]))
+            for i, (g, w) in enumerate(zip(specs, ws))]
 
 
 def cycle_motion(q1: float, q2: float, c1: float = 1.0, weights="schiller2020", robot="vS11",

@@ -90,9 +90,16 @@ class SweepResult:
 
 
 def _run_chunk(args):
-    """Worker: simulate a list of gaits with one simulator (built once per process)."""
-    from .simulation import PoseSimulator, simulate_gait
+    """Worker: simulate a list of gaits with one simulator (built once per process); with
+    solver 'socp' all gaits of the chunk in lock step (simulation.simulate_gaits)."""
+    from .simulation import PoseSimulator, simulate_gait, simulate_gaits
     jobs, robot, solver, cycles, c1_fixed_only = args
+    if solver == "socp":
+        sim = PoseSimulator(robot, solver=solver, strict=False)
+        gaits = simulate_gaits([dict(q1=q1, q2=q2, c1=c1, cycles=cycles, weights=w, c1_fixed_only=c1_fixed_only)
+                                for _, q1, q2, c1, w in jobs], simulator=sim)
+        return [(idx, g.deps_deg, g.dx_cm, g.dy_cm, g.stress, np.array([s.ok for s in g.statuses]))
+                for (idx, *_), g in zip(jobs, gaits)]
     sims = {}
     out = []
     for idx, q1, q2, c1, w in jobs:
@@ -127,7 +134,8 @@ def sweep(q1_values, q2_values, c1=1.0, weights="schiller2020", robot: str = "vS
     J = np.full(shape + (npose,), np.nan)
     conv = np.zeros(shape + (npose,), bool)
     workers = max(1, min(int(workers), os.cpu_count() or 1))
-    nchunk = max(1, min(len(jobs), workers * 8))
+    # lock-step batches amortise the per-call overhead: few large chunks for 'socp'
+    nchunk = max(1, min(len(jobs), workers * (2 if solver == "socp" else 8)))
     chunks = [jobs[i::nchunk] for i in range(nchunk)]
     payload = [(c, robot, solver, cycles, c1_fixed_only) for c in chunks]
     bar = tqdm(total=len(jobs), desc="gaits", unit="gait", disable=not progress)
