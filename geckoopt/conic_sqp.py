@@ -194,7 +194,7 @@ class ConicSQP:
             except StopIteration as stop:
                 results[i] = stop.value
                 pending.pop(i, None)
-            except (np.linalg.LinAlgError, ValueError, ArithmeticError) as err:
+            except Exception as err:     # recorded in its status, never silent
                 results[i] = ConicResult(np.asarray(problems[i]["x0"], float), np.zeros(0), np.nan,
                                          SolveStatus(FAILED, f"{type(err).__name__}: {err}", 0), np.inf,
                                          np.nan, np.nan)

@@ -57,3 +57,25 @@ def test_infeasible_start_region_is_reported():
     res = ConicSQP().solve(np.array([2.0, 2.0]), [(1.0, np.eye(2), np.zeros(2))], circle,
                            np.array([2.0, 2.0]), INF)
     assert not res.status.ok
+
+
+def test_batch_follows_the_serial_iteration_and_isolates_failures():
+    """solve_batch runs each problem through exactly the iteration of solve (same iterates,
+    bit for bit); an infeasible problem and one whose evaluations are broken fail alone."""
+    solver = ConicSQP()
+    box = (-INF, INF)
+    probs = [dict(x0=np.array([1.0, 0.0]), terms=[(2.5, np.eye(2), np.array(b))], lb=box[0], ub=box[1])
+             for b in [(3.0, 4.0), (-2.0, 0.5), (0.2, -0.1), (1.0, 1.0)]]
+    probs.append(dict(x0=np.array([2.0, 2.0]), terms=[(1.0, np.eye(2), np.zeros(2))], lb=np.array([2.0, 2.0]),
+                      ub=INF))
+    serial = [solver.solve(constraints=circle, **pr) for pr in probs]
+
+    def evaluate(indices, requests):
+        out = [circle(x, y) for x, y in requests]
+        return [(c, J[:, :1], H) if i == 3 else (c, J, H) for i, (c, J, H) in zip(indices, out)]
+    batch = solver.solve_batch(probs, evaluate)
+    for k in range(3):
+        assert batch[k].status == serial[k].status and batch[k].status.ok
+        assert np.array_equal(batch[k].x, serial[k].x) and batch[k].J == serial[k].J
+    assert not batch[3].status.ok and serial[3].status.ok        # broken evaluations: this one only
+    assert not batch[4].status.ok and not serial[4].status.ok    # infeasible

@@ -205,3 +205,47 @@ def test_figure11_grid_converges():
             if not g.ok:
                 bad.append((q1, q2))
     assert not bad, bad
+
+
+def test_step_batch_gives_the_answers_of_step():
+    """The lock-step batch follows each problem's own iteration: same poses, stress and
+    statuses as one step at a time (bit for bit), including a closed-form J = 0 step."""
+    sim = PoseSimulator(strict=False)
+    probs = PROBLEMS[:8]
+    prevs = [pr.prev for pr in probs]
+    arefs = [pr.alpha_ref_deg for pr in probs]
+    fixes = [pr.fix for pr in probs]
+    ws = [pr.weights for pr in probs]
+    still = Pose([20, 70, -35, 10, 60], sim.ell_nom, 37.0, (3.0, -2.0), (1, 1, 1, 1))
+    prevs.append(still), arefs.append(still.alpha), fixes.append(still.fix), ws.append(None)
+    batch = sim.step_batch(prevs, arefs, fixes, weights=ws)
+    for pr, a, f, w, b in zip(prevs, arefs, fixes, ws, batch):
+        s = sim.step(pr, a, f, weights=w)
+        assert s.status == b.status and s.ok
+        assert np.array_equal(s.pose.as_vector(), b.pose.as_vector()) and s.stress == b.stress
+    assert batch[-1].stress == 0.0
+
+
+def test_step_batch_keeps_failures_to_their_problem():
+    """With one SQP iteration allowed, a far step fails while a J = 0 step beside it
+    succeeds; strict raises SolveError, lenient flags only the failed problem."""
+    sim = PoseSimulator(strict=True, solver_options={"max_iter": 1})
+    far = Pose.nominal([60, 20, 80, 60, 20], fix=(0, 1, 1, 0))
+    still = Pose([20, 70, -35, 10, 60], sim.ell_nom, 37.0, (3.0, -2.0), (1, 1, 1, 1))
+    args = ([still, far], [still.alpha, [10, 80, -80, 10, 80]], [(1, 1, 1, 1), (1, 0, 0, 1)])
+    with pytest.raises(SolveError):
+        sim.step_batch(*args)
+    ok, bad = sim.step_batch(*args, strict=False)
+    assert ok.ok and ok.stress == 0.0 and not bad.ok
+
+
+def test_simulate_gaits_matches_simulate_gait():
+    from geckoopt.simulation import simulate_gaits
+    specs = [dict(q1=70, q2=0.2, cycles=2), dict(q1=50, q2=-0.4, weights=(0.1, 1, 10)),
+             dict(q1=90, q2=0.0, c1=1.5, weights="schiller2020")]
+    for g, spec in zip(simulate_gaits(specs), specs):
+        ref = simulate_gait(**spec)
+        assert g.ok and ref.ok and len(g.poses) == len(ref.poses)
+        assert np.array_equal(g.markers, ref.markers)
+        assert np.allclose(g.stress, ref.stress, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(g.deps_deg, ref.deps_deg) and np.array_equal(g.dx_cm, ref.dx_cm)
