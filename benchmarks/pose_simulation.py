@@ -1,6 +1,7 @@
 """Benchmark of the pose simulation: time per pose of each solver and of an SLSQP reference
 formulation (scipy, non-smooth J, finite-difference gradients) on the same poses of real
-gaits, in one run; plus the Figure 11 grid (77 gaits).  Run: python -m benchmarks.pose_simulation"""
+gaits, in one run, serial and batched (PoseSimulator.step_batch); plus the Figure 11 grid (77
+gaits) serial, batched and in 2 processes.  Run: python -m benchmarks.pose_simulation 200 50"""
 from __future__ import annotations
 
 import sys
@@ -13,7 +14,8 @@ from benchmarks._results import write_section
 from geckoopt import kinematics
 from geckoopt.pose import Pose
 from geckoopt.robot import FOOT_MARKER
-from geckoopt.simulation import PoseSimulator, simulate_gait, stress
+from geckoopt.simulation import PoseSimulator, simulate_gait, simulate_gaits, stress
+from geckoopt.sweep import sweep
 from problems.pose_simulation import gait_problems
 
 N_POSES = int(sys.argv[1]) if len(sys.argv) > 1 else 200
@@ -38,6 +40,10 @@ def slsqp_step(pr, ell_nom):
     return ok, res.fun
 
 
+def _grid():
+    return np.arange(30.0, 91.0, 10.0), np.round(np.arange(-0.5, 0.51, 0.1), 1) + 0.0
+
+
 def main():
     probs = gait_problems(N_POSES, seed=0)
     rows, times = [], {}
@@ -51,7 +57,20 @@ def main():
             t_all.append(time.perf_counter() - t)
             ok += r.ok
         times[solver] = np.median(t_all)
-        rows.append((solver, len(probs), times[solver] * 1e3, 100.0 * ok / len(probs)))
+        rows.append((solver, solver, len(probs), times[solver] * 1e3, 100.0 * ok / len(probs)))
+    # batched: the same poses (independent problems) in one lock-step call; time per pose =
+    # total / poses, median over repeats
+    sim = PoseSimulator(strict=False)
+    args = ([pr.prev for pr in probs], [pr.alpha_ref_deg for pr in probs], [pr.fix for pr in probs])
+    ws = [pr.weights for pr in probs]
+    t_rep = []
+    for _ in range(5):
+        t = time.perf_counter()
+        out = sim.step_batch(*args, weights=ws)
+        t_rep.append((time.perf_counter() - t) / len(probs))
+    times["batch"] = np.median(t_rep)
+    rows.append(("socp, step_batch of all poses (total/poses)", "batch", len(probs), times["batch"] * 1e3,
+                 100.0 * sum(r.ok for r in out) / len(probs)))
     t_all, ok = [], 0
     ell_nom = PoseSimulator().ell_nom
     for pr in probs[:N_SLSQP]:
@@ -60,29 +79,36 @@ def main():
         t_all.append(time.perf_counter() - t)
         ok += o
     times["slsqp"] = np.median(t_all)
-    rows.append(("SLSQP (scipy, FD gradients)", N_SLSQP, times["slsqp"] * 1e3, 100.0 * ok / N_SLSQP))
-    sim = PoseSimulator(weights=(0.1, 1, 10), strict=False)
+    rows.append(("SLSQP (scipy, FD gradients)", "slsqp", N_SLSQP, times["slsqp"] * 1e3, 100.0 * ok / N_SLSQP))
+    q1s, q2s = _grid()
+    w = (0.1, 1, 10)
+    sim = PoseSimulator(weights=w, strict=False)
+    grid = {}
     t = time.perf_counter()
-    nbad = 0
-    for q1 in range(30, 91, 10):
-        for q2 in np.round(np.arange(-0.5, 0.51, 0.1), 1) + 0.0:
-            nbad += not simulate_gait(q1, q2, weights=(0.1, 1, 10), simulator=sim).ok
-    t_grid = time.perf_counter() - t
-    from geckoopt.sweep import sweep
+    nbad = sum(not simulate_gait(q1, q2, weights=w, simulator=sim).ok for q1 in q1s for q2 in q2s)
+    grid["serial (simulate_gait per gait)"] = (time.perf_counter() - t, nbad)
     t = time.perf_counter()
-    sw = sweep(np.arange(30.0, 91.0, 10.0), np.round(np.arange(-0.5, 0.51, 0.1), 1) + 0.0,
-               weights=[(0.1, 1, 10)], workers=2, progress=False)
-    t_grid2 = time.perf_counter() - t
+    gs = simulate_gaits([dict(q1=q1, q2=q2, weights=w) for q1 in q1s for q2 in q2s], simulator=sim)
+    grid["batched (simulate_gaits, all 77 in lock step)"] = (time.perf_counter() - t, sum(not g.ok for g in gs))
+    for workers in (1, 2):
+        t = time.perf_counter()
+        sw = sweep(q1s, q2s, weights=[w], workers=workers, progress=False)
+        name = f"geckoopt.sweep, {workers} process{'es (incl. start-up)' if workers > 1 else ''} (batched)"
+        grid[name] = (time.perf_counter() - t, int((~sw.converged).any(axis=-1).sum()))
     body = ["| solver | poses | median ms/pose | ratio SLSQP/solver | converged % |", "|---|---|---|---|---|"]
-    for name, n, ms, conv in rows:
-        key = name.split()[0].lower()
-        key = key if key in times else 'slsqp'
-        body.append(f"| {name} | {n} | {ms:.2f} | {times['slsqp'] / times.get(key, times['slsqp']):.1f} | {conv:.1f} |")
-    body.append(f"\nFigure 11 grid (77 gaits, weights 0.1/1/10, default solver {sim.solver}): serial "
-                f"{t_grid:.2f} s, {nbad} gaits with a failed solve; geckoopt.sweep with 2 worker processes "
-                f"(incl. process start-up) {t_grid2:.2f} s, {int((~sw.converged).sum())} failed solves.")
+    for name, key, n, ms, conv in rows:
+        body.append(f"| {name} | {n} | {ms:.2f} | {times['slsqp'] / times[key]:.1f} | {conv:.1f} |")
+    body.append("\nsqpmethod: its time is a time to failure (it converges on almost none of the poses), not a "
+                "solve time; ipopt fails on some poses too (see converged %).")
+    body.append("\nFigure 11 grid (77 gaits = 154 solved poses, weights 0.1/1/10, solver socp):\n")
+    body.append("| mode | seconds | gaits with a failed solve |")
+    body.append("|---|---|---|")
+    for name, (sec, bad) in grid.items():
+        body.append(f"| {name} | {sec:.2f} | {bad} |")
     body.append("\nPoses: the steps of random real gaits (problems/pose_simulation.gait_problems, seed 0, "
-                "three weight sets in turn). SLSQP is run on the first poses only (its time per pose).")
+                "three weight sets in turn); every mode solves the same poses in the same process. SLSQP is "
+                "run on the first poses only (median time per pose). The batched modes give the same poses "
+                "as the serial ones bit for bit (tests/test_simulation.py).")
     text = "\n".join(body)
     print(text)
     write_section("pose_simulation", text, command=f"python -m benchmarks.pose_simulation {N_POSES} {N_SLSQP}")

@@ -65,7 +65,7 @@ class ConicSQP:
         self.delta = delta
         s = clarabel.DefaultSettings()
         s.verbose = False
-        s.presolve_enable = True
+        s.presolve_enable = True      # removes the rows of infinite bounds
         s.tol_gap_abs = s.tol_gap_rel = clarabel_tol
         s.tol_feas = clarabel_tol
         s.tol_ktratio = 1e-8
