@@ -21,7 +21,12 @@ norm exact as a second-order cone (the epigraph t_k ≥ ‖r_k‖, convex, so no
 needed) and linearises only the feet equalities; Clarabel solves each subproblem and its
 cone duals certify the KKT conditions of the non-smooth problem.  The nonlinear part is
 one CasADi Function (feet, Jacobian, Hessian of yᵀ·feet) built once per process.
-Exact J = 0 cases (the reference fits the fixed feet) are placed in closed form.
+Exact J = 0 cases (the reference fits the fixed feet) are placed in closed form.  The
+iteration starts from the better (lower J after projection onto the feet constraints) of
+the previous pose and the reference pose rigidly placed on the fixed feet.
+``PoseSimulator.step_batch`` and ``simulate_gaits`` solve independent problems in lock
+step (one mapped CasADi call per round for all unfinished problems, one Clarabel solve
+per problem) with the same answers as ``step``; geckoopt.sweep uses them.
 
 The alternatives ``'ipopt'``, ``'sqpmethod'`` (qrqp) and ``'fatrop'`` solve smooth
 CasADi NLPs instead: for the paper form an enumeration of the "held" sets of terms fixed
