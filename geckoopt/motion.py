@@ -556,7 +556,7 @@ def recording_from_poses(poses, move: int = 3, hold: int = 3, rest: int = 3, dt:
     """
     poses = list(poses)
     M = [np.asarray(p.markers, dtype=float) for p in poses]
-    T, P, F, R, A = [], [], [], [], []
+    P, F, R, A = [], [], [], []
 
     def actuators(a):
         return np.array([a[0], a[1], max(a[2], 0.0), max(-a[2], 0.0), a[3], a[4]])

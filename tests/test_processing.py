@@ -20,10 +20,9 @@ def synthetic_walk(deps=12.0, dx=60.0, dy=-8.0, cycles=6, eps0=170.0, p0=(800.0,
     all feet fixed, release, then the reference changes; a rest phase with zero reference first."""
     (aA, fA), (aB, fB) = extreme_poses(*q)
     prA, prB = np.array([.3, .9, 1.1, 0, .2, 1.0]), np.array([.6, 0, 0, .6, .5, 0])
-    T, P, F, R = [], [], [], []
+    P, F, R = [], [], []
     ep_truth = []
     eps, p = eps0, np.array(p0, float)
-    mids = []  # odd extreme poses: halfway, turned half
     n_ep = 2 * cycles + 1
     for n in range(n_ep):
         if n % 2 == 0:

@@ -1,6 +1,4 @@
 """Robot descriptions, the pose type, the gait law's extreme poses, drawing and the CLI."""
-import json
-
 import numpy as np
 import pytest
 from click.testing import CliRunner

@@ -5,8 +5,6 @@ import json
 
 import click
 
-from . import float_list
-
 
 def _weights(value):
     from ..robot import get_weights
