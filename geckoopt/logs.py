@@ -9,7 +9,8 @@ Field mapping: ``alpha`` = aIMG0..5 (deg, equation (5)), ``positions`` = (x0..x5
 y0..y5) (px, shifted by equation (3)), ``eps`` (deg, equation (7)), ``fix`` =
 f0..f3, ``pressure_ref`` = pr0..pr5 (bar), ``target`` = (x8, y8) (px), ``time``
 (s, Unix); the valve commands u0..u5 (%) are kept as the extra ``u``.
-Parameters come from the path: ``q1_<Q1>q2_<Q2>`` (``-05`` = −0.5) and a series
+Parameters come from the path: ``q1_<Q1>q2_<Q2>`` (Q1 in deg, Q2 a decimal code:
+``-05`` = −0.5) and a series
 folder ``c1<D>`` (``c110`` → c1 = 1.0).
 """
 from __future__ import annotations
@@ -54,14 +55,15 @@ def decimal_code(text: str) -> float:
 
 
 def parse_params(path) -> dict:
-    """q1 (deg), q2 and c1 from a log's path; NaN for what the path does not give."""
+    """q1 (deg), q2 and c1 from a log's (or a recording's source) path; NaN for what the
+    path does not give.  q1 is written as is ('50', '62.5'), q2 and c1 as decimal codes."""
     s = Path(path).as_posix()
     out = dict(q1=math.nan, q2=math.nan, c1=math.nan)
     m = None
-    for m in re.finditer(r"q1_([+-]?\d+)q2_([+-]?\d+)", s):
+    for m in re.finditer(r"q1_([+-]?\d+(?:\.\d+)?)q2_([+-]?\d+)", s):
         pass
     if m is not None:  # the last occurrence: the file name wins over folder names
-        out["q1"] = float(int(m.group(1)))
+        out["q1"] = float(m.group(1))
         out["q2"] = decimal_code(m.group(2))
     c = re.findall(r"(?:^|/)c1(\d+)(?:_[^/]*)?(?=/)", s)
     if c:

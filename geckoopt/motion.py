@@ -24,7 +24,6 @@ lab's camera) unless a scale is given.
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,21 +82,6 @@ def _num(v):
     if v.is_integer() and abs(v) < 2 ** 53:
         return int(v) if not np.isnan(v) else None
     return None if np.isnan(v) else v
-
-
-_NAME_PARAMS = re.compile(r"q1_(-?\d+(?:\.\d+)?)q2_(-?\d+)")
-
-
-def params_from_name(path) -> tuple[float, float] | None:
-    """(q1, q2) from a lab file name 'q1_<Q1>q2_<Q2>' (Q2 without the decimal point:
-    '-05' = −0.5, '01' = 0.1), or None."""
-    m = _NAME_PARAMS.search(str(path))
-    if not m:
-        return None
-    q2 = m.group(2)
-    sign = -1.0 if q2.startswith("-") else 1.0
-    digits = q2.lstrip("-")
-    return float(m.group(1)), sign * float(digits[0] + "." + digits[1:]) if len(digits) > 1 else sign * float(digits)
 
 
 def gait_motion(rec: Recording, name: str | None = None, cm_per_px: float | None = None,

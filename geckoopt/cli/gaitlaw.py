@@ -17,7 +17,8 @@ def cli():
 
 def _load(paths, correct: bool):
     """name -> Recording from lab logs (.csv/.txt) and recording files (.h5)."""
-    from ..motion import corrected_recording, params_from_name
+    from ..logs import parse_params, read_log
+    from ..motion import corrected_recording
     from ..recording import read_recordings
 
     recs = {}
@@ -33,10 +34,6 @@ def _load(paths, correct: bool):
                 recs[key if key not in recs else f"{p.stem}/{name}"] = rec
             continue
         try:
-            from ..logs import read_log
-        except ImportError:
-            raise click.ClickException("reading lab logs needs geckoopt.logs (not in this install)") from None
-        try:
             rec = read_log(p)
         except (OSError, ValueError) as e:
             raise click.ClickException(str(e)) from None
@@ -44,9 +41,9 @@ def _load(paths, correct: bool):
         recs[name] = rec
     for name, rec in recs.items():
         if not (math.isfinite(rec.q1) and math.isfinite(rec.q2)):
-            qq = params_from_name(rec.source or name)
-            if qq is not None:
-                rec.q1, rec.q2 = qq
+            qq = parse_params(rec.source or name)  # e.g. a recording file of a log
+            if math.isfinite(qq["q1"]):
+                rec.q1, rec.q2 = qq["q1"], qq["q2"]
     if correct:
         out = {}
         for name, rec in recs.items():
