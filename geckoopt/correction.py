@@ -853,7 +853,7 @@ def correct_file(in_path, out_path, corrector: Corrector, chunk_size: int = 4096
     import time
     from pathlib import Path
 
-    from .h5io import atomic_h5, set_attrs, write_dataset
+    from .h5io import atomic_h5, atomic_write_text, set_attrs, write_dataset
     from .recording import read_recordings
 
     in_path, out_path = Path(in_path), Path(out_path)
@@ -874,7 +874,7 @@ def correct_file(in_path, out_path, corrector: Corrector, chunk_size: int = 4096
         if not same:  # parts of another run: start over
             _sh.rmtree(parts)
     parts.mkdir(parents=True, exist_ok=True)
-    (parts / "run.json").write_text(json.dumps(run))
+    atomic_write_text(parts / "run.json", json.dumps(run))
 
     t0 = time.perf_counter()
     solved = 0

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.polynomial import legendre as _leg
 from numpy.polynomial import Legendre, Polynomial
 
-from .h5io import atomic_h5, set_attrs, write_dataset
+from .h5io import atomic_h5, atomic_write_text, set_attrs, write_dataset
 from .solvers import CONVERGED, FAILED, INFEASIBLE, MAX_ITER, SolveError, SolveStatus
 
 OUTPUTS = ("deps", "dx", "dy")
@@ -410,9 +410,7 @@ class GaitLawModel:
         fmt = fmt or ("json" if path.suffix.lower() == ".json" else "h5")
         d = self.to_dict()
         if fmt == "json":
-            tmp = path.with_name(f".{path.name}.tmp")
-            tmp.write_text(json.dumps(d, indent=1))
-            tmp.replace(path)
+            atomic_write_text(path, json.dumps(d, indent=1))
             return
         with atomic_h5(path) as f:
             set_attrs(f, dict(schema=SCHEMA, schema_version=SCHEMA_VERSION, params=d["params"],

@@ -1,4 +1,7 @@
-"""HDF5 helpers: atomic writes (temp file, then rename) and attributes with units."""
+"""HDF5 helpers: atomic writes (temp file, then rename) and attributes with units.
+
+``atomic_path`` is the one write-then-rename mechanism; ``atomic_h5`` (HDF5) and
+``atomic_write_text`` (JSON and other text) are built on it."""
 from __future__ import annotations
 
 import contextlib
@@ -12,28 +15,15 @@ import numpy as np
 
 
 @contextlib.contextmanager
-def atomic_h5(path, mode: str = "w"):
-    """Open an HDF5 file for writing that appears at ``path`` only when complete.
-
-    The data go to a temporary file in the same folder, which is flushed,
-    fsynced and renamed over ``path`` on success, and removed on any error
-    (an interrupted write leaves no file).  mode 'a' starts from a copy of an
-    existing file.
-    """
+def atomic_path(path):
+    """A temporary path beside ``path`` to write to; on success it is fsynced and
+    renamed over ``path``, on any error removed (an interrupted write leaves no file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        if mode == "a" and path.exists():
-            import shutil
-            shutil.copyfile(path, tmp)
-            f = h5py.File(tmp, "a")
-        else:
-            f = h5py.File(tmp, "w")
-        with f:
-            yield f
-            f.flush()
+        yield Path(tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
@@ -42,6 +32,28 @@ def atomic_h5(path, mode: str = "w"):
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_h5(path, mode: str = "w"):
+    """Open an HDF5 file for writing that appears at ``path`` only when complete
+    (``atomic_path``).  mode 'a' starts from a copy of an existing file."""
+    with atomic_path(path) as tmp:
+        if mode == "a" and Path(path).exists():
+            import shutil
+            shutil.copyfile(path, tmp)
+            f = h5py.File(tmp, "a")
+        else:
+            f = h5py.File(tmp, "w")
+        with f:
+            yield f
+            f.flush()
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically (``atomic_path``)."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def _umask() -> int:

@@ -68,6 +68,7 @@ def _load(paths, correct: bool):
               help="Fail when a recording gives fewer usable cycles.")
 def extract_cmd(inputs, output, as_json, cm_per_px, keep_first, correct, min_cycles):
     """Δε (deg), Δx forward, Δy left (cm) per cycle of each LOG_OR_REC, with spread and count."""
+    from ..h5io import atomic_write_text
     from ..motion import extract, motions_to_records, write_motions
 
     recs = _load(inputs, correct)
@@ -79,7 +80,7 @@ def extract_cmd(inputs, output, as_json, cm_per_px, keep_first, correct, min_cyc
                  cm_per_px=float("nan") if cm_per_px is None else cm_per_px)
     records = motions_to_records(motions)
     if Path(output).suffix.lower() == ".json":
-        _write_text_atomic(output, json.dumps(records, indent=1))
+        atomic_write_text(output, json.dumps(records, indent=1))
     else:
         write_motions(output, motions, attrs)
     if as_json:
@@ -92,21 +93,6 @@ def extract_cmd(inputs, output, as_json, cm_per_px, keep_first, correct, min_cyc
         click.echo(f"{g.name[-28:]:<28} {g.q1:5g} {g.q2:5g} {g.deps_deg:8.2f} {g.deps_deg_std:5.2f} "
                    f"{g.dx_cm:7.2f} {g.dx_cm_std:5.2f} {g.dy_cm:7.2f} {g.dy_cm_std:5.2f} {g.n_cycles:6d} {dropped:7d}")
     click.echo(f"wrote {output} ({len(motions)} gaits)")
-
-
-def _write_text_atomic(path, text: str) -> None:
-    import os
-    import tempfile
-
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _read_table(path):
