@@ -280,25 +280,13 @@ def run(q2_step=0.1, c1_step=0.1, cycles=2, workers=2, c1_fixed_only=True, q1=Q1
 
 
 def write(r: SweepResult, path: Path) -> None:
-    """The sweep via SweepResult.write_h5 plus the study's definitions as attributes, atomically:
-    written to a temporary file beside ``path``, completed, then renamed over it."""
-    import os
-
-    import h5py
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
-    try:
-        r.write_h5(tmp)
-        with h5py.File(tmp, "r+") as f:
-            f.attrs["study"] = "supplement Section 3.1 (Figure 4, Table 2): experiments/c1_study.py"
-            f.attrs["gait_stress"] = (f"mean J over poses {2 * r.cycles - 1}..{2 * r.cycles} "
-                                      "(the last cycle); a gait converged = all its solves converged")
-            f.attrs["table2"] = ("argmin over c1 of the mean gait stress over the |q2| (±q2 folded by "
-                                 "mirror symmetry, converged gaits only) converged for every c1")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    """The sweep via SweepResult.write_h5 (atomic) plus the study's definitions as attributes."""
+    r.write_h5(path, attrs=dict(
+        study="supplement Section 3.1 (Figure 4, Table 2): experiments/c1_study.py",
+        gait_stress=(f"mean J over poses {2 * r.cycles - 1}..{2 * r.cycles} "
+                     "(the last cycle); a gait converged = all its solves converged"),
+        table2=("argmin over c1 of the mean gait stress over the |q2| (±q2 folded by "
+                "mirror symmetry, converged gaits only) converged for every c1")))
 
 
 def main(argv=None) -> int:

@@ -62,8 +62,9 @@ class SweepResult:
         """Mean J over the simulated poses after the first, (nw, nc, n1, n2)."""
         return self.stress[..., 1:].mean(axis=-1)
 
-    def write_h5(self, path) -> None:
-        """Write to HDF5 atomically, every parameter as an attribute, units on datasets."""
+    def write_h5(self, path, attrs: dict | None = None) -> None:
+        """Write to HDF5 atomically, every parameter as an attribute, units on datasets;
+        ``attrs``: further file attributes (e.g. a study's definitions)."""
         with atomic_h5(path) as f:
             set_attrs(f, {"kind": "geckoopt.sweep", "robot": self.robot, "solver": self.solver,
                           "cycles": self.cycles, "c1_fixed_only": int(self.c1_fixed_only),
@@ -78,6 +79,7 @@ class SweepResult:
             write_dataset(f, "dy", self.dy_cm, "cm", meaning="leftward motion per cycle, robot frame")
             write_dataset(f, "stress", self.stress, "1", meaning="inner stress J per pose (deg, cm units)")
             write_dataset(f, "converged", self.converged.astype(np.uint8), "1")
+            set_attrs(f, attrs or {})
 
     @classmethod
     def read_h5(cls, path) -> "SweepResult":
