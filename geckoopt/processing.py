@@ -25,6 +25,7 @@ import numpy as np
 
 from .recording import Recording
 from .robot import OM, UM
+from .tags import alpha_tilde
 
 # ----------------------------------------------------------------- small helpers
 
@@ -65,14 +66,10 @@ def unwrap_deg(angle_deg) -> np.ndarray:
 
 
 def angle_between(r1, r2) -> np.ndarray:
-    """α̂(r1, r2) of eq. (38): the angle (deg, in (−180, 180]) from r1 to r2; (..., 2) inputs."""
-    r1, r2 = np.asarray(r1, dtype=float), np.asarray(r2, dtype=float)
-    phi1 = np.arctan2(r1[..., 1], r1[..., 0])
-    # R(−φ1) r2, then its angle
-    c, s = np.cos(-phi1), np.sin(-phi1)
-    x = c * r2[..., 0] - s * r2[..., 1]
-    y = s * r2[..., 0] + c * r2[..., 1]
-    return np.degrees(np.arctan2(y, x))
+    """α̂(r1, r2) of eq. (38): the angle (deg, in (−180, 180]) from r1 to r2; (..., 2) inputs.
+
+    Eq. (38) is α̃ of eq. (6) with φ_B = 0, so it is ``tags.alpha_tilde``."""
+    return alpha_tilde(r1, r2, 0.0)
 
 
 def heading(positions) -> np.ndarray:
