@@ -23,7 +23,9 @@ lab's camera) unless a scale is given.
 """
 from __future__ import annotations
 
+import contextlib
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -288,18 +290,12 @@ def section6(recs, dt: float = 0.1, align_ep: int = 2, max_gap_s: float = 1.0,
     return RunsAverage(grid, eps_mean, eps_std, xy_mean, xy_std, count, runs, raws, ep_ts, ep_idx, drops)
 
 
-class _quiet:
+@contextlib.contextmanager
+def _quiet():
     """Silence numpy's 'mean of empty slice' warnings (empty slices give NaN, as wanted)."""
-
-    def __enter__(self):
-        import warnings
-
-        self._w = warnings.catch_warnings()
-        self._w.__enter__()
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-
-    def __exit__(self, *exc):
-        self._w.__exit__(*exc)
+        yield
 
 
 def plot_section6(res: RunsAverage, path, title: str = "") -> None:
