@@ -56,7 +56,6 @@ Everything CasADi is built once per configuration and cached.
 from __future__ import annotations
 
 import functools
-import os
 import shutil
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -67,7 +66,8 @@ import numpy as np
 
 from . import kinematics
 from .robot import FOOT_MARKER, LEG_OF_FOOT, Robot, get_robot
-from .solvers import CONVERGED, FAILED, INFEASIBLE, MAX_ITER, build_nlpsol, classify, solver_names
+from .solvers import (CONVERGED, FAILED, INFEASIBLE, MAX_ITER, build_nlpsol, classify, jit_default,
+                      maybe_jit_function, solver_names)
 
 __all__ = [
     "Weights", "DEFAULT_WEIGHTS", "FORMS", "SOLVERS", "DEFAULT_SOLVER", "STATUS_NAMES", "FLAG_NAMES",
@@ -188,41 +188,6 @@ _LM_XTOL = 1e-10          # accepted step below this (relative) and small dampin
 _LM_FTOL = 1e-15          # predicted relative decrease below this: converged
 
 
-def _jit_default() -> bool:
-    """JIT-compile the batch Functions when a C compiler is present (env GECKOOPT_JIT=0/1 overrides)."""
-    env = os.environ.get("GECKOOPT_JIT")
-    if env is not None:
-        return env.strip() not in ("0", "false", "no", "")
-    return shutil.which("gcc") is not None or shutil.which("cc") is not None
-
-
-@functools.lru_cache(maxsize=None)
-def _jit_directory() -> str:
-    """A private folder for the JIT's C sources and objects (CasADi writes them to the
-    working directory otherwise), removed as a whole when the process ends (CasADi's own
-    cleanup would run after that, so it is off)."""
-    import atexit
-    import tempfile
-
-    d = tempfile.mkdtemp(prefix="geckoopt-jit-")
-    atexit.register(shutil.rmtree, d, True)
-    return d
-
-
-def _function(name, ins, outs, in_names, out_names, jit: bool):
-    """A CasADi Function, JIT-compiled (C, -O2, IEEE arithmetic) if asked and possible."""
-    f = ca.Function(name, ins, outs, in_names, out_names)
-    if not jit:
-        return f
-    try:
-        return ca.Function(name, ins, outs, in_names, out_names,
-                           {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": name,
-                            "jit_options": {"flags": ["-O2"], "verbose": False, "cleanup": False,
-                                            "directory": _jit_directory()}})
-    except Exception:  # no working compiler: the interpreted Function gives the same results
-        return f
-
-
 def _chol_min_pivot_sx(A):
     """Smallest pivot of the Cholesky factorisation of a small symmetric SX matrix."""
     n = A.shape[0]
@@ -260,8 +225,8 @@ def _base_functions(jit: bool = False):
     # free decision the data do not touch has d = 0 and gives a zero pivot
     sc = ca.if_else(d > 0, 1 / ca.sqrt(ca.fmax(d, 1e-300)), 0)
     Hs = ca.diag(sc) @ H @ ca.diag(sc) + ca.diag(1 - free)
-    rank = _function("correction_rank_test", [m, p, free], [_chol_min_pivot_sx(Hs)],
-                     ["m", "p", "free"], ["min_pivot"], jit)
+    rank = maybe_jit_function("correction_rank_test", [m, p, free], [_chol_min_pivot_sx(Hs)],
+                              ["m", "p", "free"], ["min_pivot"], jit)
 
     # one LM iteration for one frame; the state (m, λ, iterations, done) is in and out
     lam, it, done = ca.SX.sym("lam"), ca.SX.sym("it"), ca.SX.sym("done")
@@ -285,7 +250,7 @@ def _base_functions(jit: bool = False):
     active = 1 - done
     m_new = ca.if_else(ca.logic_and(accept, active), m + s, m)
     cost_new = ca.if_else(ca.logic_and(accept, active), cost_t, cost)
-    lm = _function(
+    lm = maybe_jit_function(
         "correction_lm_iteration", [m, lam, it, done, p, free],
         [m_new, ca.if_else(active, lam_new, lam), it + active,
          ca.if_else(active, conv, done), cost_new],
@@ -521,7 +486,7 @@ class Corrector:
         self.workers = max(1, int(workers))
         self.max_iter = int(max_iter)
         self.rank_tol = float(rank_tol)
-        self.jit = _jit_default() if jit is None else bool(jit)
+        self.jit = jit_default() if jit is None else bool(jit)
         _base_functions(self.jit)  # build (and compile) the CasADi Functions now, once
 
     @property
@@ -849,7 +814,6 @@ def correct_file(in_path, out_path, corrector: Corrector, chunk_size: int = 4096
     """
     import hashlib
     import json
-    import shutil as _sh
     import time
     from pathlib import Path
 
@@ -872,7 +836,7 @@ def correct_file(in_path, out_path, corrector: Corrector, chunk_size: int = 4096
         except (OSError, ValueError):
             same = False
         if not same:  # parts of another run: start over
-            _sh.rmtree(parts)
+            shutil.rmtree(parts)
     parts.mkdir(parents=True, exist_ok=True)
     atomic_write_text(parts / "run.json", json.dumps(run))
 
@@ -918,7 +882,7 @@ def correct_file(in_path, out_path, corrector: Corrector, chunk_size: int = 4096
             for k in CorrectionResult.FIELDS:
                 data = np.asarray(getattr(res, k)).astype(_OUT_DTYPES.get(k, np.float64))
                 write_dataset(g, k, data, unit=_OUT_UNITS[k] or corrector.unit, doc=_OUT_DOC[k])
-    _sh.rmtree(parts, ignore_errors=True)
+    shutil.rmtree(parts, ignore_errors=True)
     frames = sum(len(r) for r, _ in results.values() if r is not None)
     corrected = sum(int(r.corrected.sum()) for r, _ in results.values() if r is not None)
     return dict(frames=frames, corrected=corrected, flagged=frames - corrected,

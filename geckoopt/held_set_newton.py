@@ -42,6 +42,7 @@ import numpy as np
 
 from . import kinematics
 from .robot import FOOT_MARKER
+from .solvers import maybe_jit_function
 
 __all__ = ["NZ", "kkt_function", "KKTEvaluator", "solve_held_set"]
 
@@ -85,16 +86,7 @@ def kkt_function(jit: bool = False) -> ca.Function:
         held_eq.append(m * r[k] + (1 - m) * mu[k])
     F = ca.vertcat(ca.gradient(L, x), c + (1 - f2) * y, *held_eq, bmask * (x - bval) + (1 - bmask) * nu)
     out = ca.densify(ca.horzcat(F, ca.jacobian(F, z)))
-    if jit:
-        from .correction import _jit_directory
-        try:
-            return ca.Function("held_set_kkt", [z, par], [out],
-                               {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": "held_set_kkt",
-                                "jit_options": {"flags": ["-O2"], "verbose": False, "cleanup": False,
-                                                "directory": _jit_directory()}})
-        except Exception:   # no working compiler: the interpreted Function gives the same results
-            pass
-    return ca.Function("held_set_kkt", [z, par], [out])
+    return maybe_jit_function("held_set_kkt", [z, par], [out], jit=jit)
 
 
 class KKTEvaluator:
