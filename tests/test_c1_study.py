@@ -48,6 +48,7 @@ def test_table_argmin_matches_stored_array_and_masks_failures(result, tmp_path):
     with h5py.File(path) as f:           # recompute from the stored file, independently
         assert "gait_stress" in f.attrs and f["stress"].attrs["unit"] == "1"
         J, conv, c1 = f["stress"][()], f["converged"][()].astype(bool), f["c1"][()]
+    assert conv.all()                    # the plain mean below is valid only without failed solves
     S = J[..., 3:5].mean(-1).mean(-1)    # (w, c1, q1): mean over q2 of last-cycle stress
     best, skipped = c1_study.best_c1(result)
     assert best[0, 0] == c1[np.argmin(S[0, :, 0])] and skipped[0, 0] == 0
