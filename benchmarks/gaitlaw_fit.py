@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import statistics
 import time
-from fractions import Fraction
 
 import numpy as np
 
 from benchmarks._results import write_section
 from geckoopt.gaitlaw import GaitLawModel, exponents
-from problems.gait_law_fits import GaitLawFit
+from problems.gait_law_fits import GaitLawFit, exact_lstsq
 
 
 def median_time(fn, repeat=7):
@@ -29,22 +28,6 @@ def median_time(fn, repeat=7):
         fn()
         ts.append(time.perf_counter() - t)
     return statistics.median(ts)
-
-
-def exact_lstsq(X, y, E):
-    rows = [[Fraction(a) ** int(i) * Fraction(b) ** int(j) for i, j in E] for a, b in X]
-    n = len(E)
-    N = [[sum(r[p] * r[q] for r in rows) for q in range(n)] for p in range(n)]
-    rhs = [sum(r[p] * Fraction(v) for r, v in zip(rows, y)) for p in range(n)]
-    for c in range(n):
-        piv = next(r for r in range(c, n) if N[r][c] != 0)
-        N[c], N[piv], rhs[c], rhs[piv] = N[piv], N[c], rhs[piv], rhs[c]
-        for r in range(n):
-            if r != c and N[r][c] != 0:
-                f = N[r][c] / N[c][c]
-                N[r] = [a - f * b for a, b in zip(N[r], N[c])]
-                rhs[r] -= f * rhs[c]
-    return np.array([float(rhs[c] / N[c][c]) for c in range(n)])
 
 
 def main():
@@ -66,7 +49,7 @@ def main():
         A_s = m._design(u, v)
         A_r = X[:, [0]] ** E[:, 0] * X[:, [1]] ** E[:, 1]
         k = 1  # dx
-        a_exact = exact_lstsq(X, y[:, k], E)
+        a_exact = np.array([float(a) for a in exact_lstsq(X, y[:, k], E)])
         p_exact = A_r @ a_exact  # float evaluation of the exact coefficients: fine at this size
         a_raw = np.linalg.lstsq(A_r, y[:, k], rcond=None)[0]
         scale = np.abs(y[:, k]).max()

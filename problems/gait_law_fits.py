@@ -9,6 +9,8 @@ deviation ``noise`` (in the outputs' units).
 """
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 
 from geckoopt.gaitlaw import OUTPUTS, PARITY_IN_Q2, exponents
@@ -86,3 +88,22 @@ class GaitLawFit:
         A = u[:, None] ** self.exponents[:, 0] * v[:, None] ** self.exponents[:, 1]
         c = cp.Variable(A.shape[1])
         return cp.Problem(cp.Minimize(cp.sum_squares(A @ c - self.y[:, output]))), c
+
+
+def exact_lstsq(X, y, E) -> list:
+    """Least squares in exact rational arithmetic (normal equations, Gauss-Jordan): the
+    reference the scaled fits are checked against. E: exponents (i, j); returns the a_ij
+    of eq. (45) as Fractions."""
+    rows = [[Fraction(q1) ** int(i) * Fraction(q2) ** int(j) for i, j in E] for q1, q2 in X]
+    n = len(E)
+    N = [[sum(r[a] * r[b] for r in rows) for b in range(n)] for a in range(n)]
+    rhs = [sum(r[a] * Fraction(v) for r, v in zip(rows, y)) for a in range(n)]
+    for c in range(n):
+        p = next(r for r in range(c, n) if N[r][c] != 0)
+        N[c], N[p], rhs[c], rhs[p] = N[p], N[c], rhs[p], rhs[c]
+        for r in range(n):
+            if r != c and N[r][c] != 0:
+                f = N[r][c] / N[c][c]
+                N[r] = [a - f * b for a, b in zip(N[r], N[c])]
+                rhs[r] -= f * rhs[c]
+    return [rhs[c] / N[c][c] for c in range(n)]

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from geckoopt.gaitlaw import OUTPUTS, Constraint, GaitLawModel, exponents, weights_from_spread
-from problems.gait_law_fits import GaitLawFit
+from problems.gait_law_fits import GaitLawFit, exact_lstsq
 
 
 def _coef_scale(X, E):
@@ -29,29 +29,12 @@ def test_exact_polynomial_surface_is_reproduced(order, symmetric):
     assert np.abs(m.predict_monomial(Xt) - prob.truth(Xt)).max() < 1e-8 * scale
 
 
-def _exact_lstsq(X, y, E):
-    """Least squares in exact rational arithmetic (normal equations, Gauss-Jordan)."""
-    rows = [[Fraction(q1) ** int(i) * Fraction(q2) ** int(j) for i, j in E] for q1, q2 in X]
-    n = len(E)
-    N = [[sum(r[a] * r[b] for r in rows) for b in range(n)] for a in range(n)]
-    rhs = [sum(r[a] * Fraction(v) for r, v in zip(rows, y)) for a in range(n)]
-    for c in range(n):
-        p = next(r for r in range(c, n) if N[r][c] != 0)
-        N[c], N[p], rhs[c], rhs[p] = N[p], N[c], rhs[p], rhs[c]
-        for r in range(n):
-            if r != c and N[r][c] != 0:
-                f = N[r][c] / N[c][c]
-                N[r] = [a - f * b for a, b in zip(N[r], N[c])]
-                rhs[r] -= f * rhs[c]
-    return [rhs[c] / N[c][c] for c in range(n)]
-
-
 def test_scaled_order5_fit_matches_exact_rational_solve():
     prob = GaitLawFit(order=3, grid="sim", noise=0.5, seed=7, symmetric=False)  # not an order-5 surface
     m = GaitLawModel(order=5).fit(prob.X, prob.y)
     E = exponents(5)
     k = OUTPUTS.index("dx")
-    exact = _exact_lstsq(prob.X, prob.y[:, k], E)
+    exact = exact_lstsq(prob.X, prob.y[:, k], E)
     s = _coef_scale(prob.X, E)
     scale = np.abs(prob.y[:, k]).max()
     assert np.abs((m.coef_[k] - np.array([float(a) for a in exact])) * s).max() < 1e-9 * scale
