@@ -617,13 +617,10 @@ class PoseSimulator:
         by a least-squares rigid fit (one foot: its orientation gives ε).  A gait's steps
         swing α by ~2·q1, far more than the step limit _DELTA, so this start (near the
         answer when f_a dominates) saves the first SQP iterations; None without fixed feet."""
-        fixed = [k for k in range(4) if pattern[k]]
-        if not fixed:
+        ref = self._fixed_reference(pattern, p, geo)
+        if ref is None:
             return None
-        aref, lnom = p[12:17], p[20:25]
-        body, phi0 = self._reference_geometry(p, geo)
-        body, phi0 = body[fixed], phi0[fixed]
-        target = p[0:8].reshape(4, 2)[fixed]
+        fixed, aref, lnom, body, phi0, target = ref
         if len(fixed) == 1:
             eps = float(p[8:12][fixed][0] - phi0[0])
         else:   # 2-D Kabsch: the rotation that best maps the centred body feet onto the targets
@@ -633,6 +630,17 @@ class PoseSimulator:
         R = np.array([[np.cos(eps), -np.sin(eps)], [np.sin(eps), np.cos(eps)]])
         p1 = (target - body @ R.T).mean(0)
         return np.concatenate([aref, lnom, [eps], p1])
+
+    def _fixed_reference(self, pattern, p, geo=None):
+        """For the feet fixed in ``pattern``: (indices, α_ref, ℓ_nom, the reference pose's feet
+        and foot orientations at ε = 0, p1 = 0, and the feet's target positions); None if no
+        foot is fixed."""
+        fixed = [k for k in range(4) if pattern[k]]
+        if not fixed:
+            return None
+        aref, lnom = p[12:17], p[20:25]
+        body, phi0 = self._reference_geometry(p, geo)
+        return fixed, aref, lnom, body[fixed], phi0[fixed], p[0:8].reshape(4, 2)[fixed]
 
     def _reference_geometry(self, p, geo=None):
         """Feet (4, 2) and foot orientations (rad) of the reference pose (α_ref, ℓ_nom) at
@@ -647,13 +655,10 @@ class PoseSimulator:
         """The pose α = α_ref, ℓ = ℓ_nom placed on the fixed feet, if it keeps them (to
         ``tol``) and their orientations (J = 0); else None.  Markers are
         R(ε)·P(α, ℓ, 0, 0) + p1 (equation (18)), so the placement is a 2-D rigid fit."""
-        fixed = [k for k in range(4) if pattern[k]]
-        if not fixed:
+        ref = self._fixed_reference(pattern, p, geo)
+        if ref is None:
             return None
-        aref, lnom = p[12:17], p[20:25]
-        body, phi0 = self._reference_geometry(p, geo)
-        body, phi0 = body[fixed], phi0[fixed]
-        target = p[0:8].reshape(4, 2)[fixed]
+        fixed, aref, lnom, body, phi0, target = ref
         eps_all = p[8:12][fixed] - phi0             # heading that keeps each foot's orientation
         eps = float(eps_all[0])
         if np.max(np.abs(np.angle(np.exp(1j * (eps_all - eps))))) > tol:
