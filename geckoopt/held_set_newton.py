@@ -26,12 +26,17 @@ positive semidefinite on the null space of the active constraints (second-order
 necessary condition).  Anything else is "not certified": the caller falls back to the
 sequential conic route and never uses the uncertified point.
 
-Status (issue 3, fourth round): a building block, not yet wired into PoseSimulator.
-Started at the conic route's answer with its held set it certifies 105 of the 200
-benchmark gait steps (0.83 ms median per attempt, JIT); from a cold start (reference pose
-placed on the feet, previous lengths, heaviest term held) 51 of 200, so the conic
-route stays the only route of ``PoseSimulator.step``.  The failures are Newton stalls
-(backtracking exhausted) while bounds on ℓ are being discovered one at a time.
+Newton: the free norms enter through their own multipliers, ‖r_k‖ μ_k = w_k r_k (the
+primal-dual form of ∇‖r‖; Newton on r/‖r‖ itself crawls near the kink), steps stop at
+the first ℓ bound they meet, which becomes active (one at a time: all violated bounds
+at once over-constrain the fixed feet), a start point near a bound starts it active, and
+converged iterates get up to two polishing steps (the feet then hold to rounding).
+
+Use (issue 3, fifth round): PoseSimulator(fast_path=True) (the default) tries it first,
+seeded with the previous step of the same fixation in a gait (shape, held set, bounds) or
+the held set of the mirror-image step, and falls back to the conic route when it does not
+certify.  On the 200 benchmark gait steps it certifies 149 (75 %), every certified J ≤ the
+conic route's J·(1 + 1e-9); see benchmarks/RESULTS.md for the times.
 """
 from __future__ import annotations
 
@@ -52,6 +57,7 @@ _NX, NZ = 13, 48
 _X, _Y, _ML, _MA, _MO, _NU = (slice(0, 13), slice(13, 21), slice(21, 26), slice(26, 31), slice(31, 35),
                               slice(35, 48))
 _MU = {"l": _ML, "a": _MA, "o": _MO}
+_LENGTHS = np.arange(13) // 5 == 1      # x[5:10] = ℓ
 _NPAR = 25 + 4 + 3 + 3 + 13 + 13   # p, fixation, present-and-free, held, bound mask, bound value
 
 
@@ -79,11 +85,15 @@ def kkt_function(jit: bool = False) -> ca.Function:
     mu = {"l": mu_l, "a": mu_a, "o": mu_o}
     held_eq = []
     for i, k in enumerate(("l", "a", "o")):
-        # the guard keeps sqrt differentiable where the term is held or absent (s = 0)
-        L += s[i] * wk[k] * ca.sqrt(ca.sumsqr(r[k]) + (1 - s[i]))
-        m = h[i] * (f if k == "o" else ca.DM.ones(5))
-        L += ca.dot(m * mu[k], r[k])
-        held_eq.append(m * r[k] + (1 - m) * mu[k])
+        one = f if k == "o" else ca.DM.ones(5)
+        mh, ms = h[i] * one, s[i] * one
+        # every present term enters ∇L as A_kᵀ μ_k; a held term adds r_k = 0, a free one
+        # ‖r_k‖ μ_k = w_k r_k (μ_k = w_k ∇‖r_k‖ as its own unknown: Newton on the norm's
+        # gradient r/‖r‖ itself crawls with tiny steps near the kink); the guard keeps the
+        # sqrt differentiable where the term is not free (s = 0)
+        L += ca.dot((mh + ms) * mu[k], r[k])
+        nrm = ca.sqrt(ca.sumsqr(r[k]) + (1 - s[i]))
+        held_eq.append(mh * r[k] + ms * (nrm * mu[k] - wk[k] * r[k]) + (1 - mh - ms) * mu[k])
     F = ca.vertcat(ca.gradient(L, x), c + (1 - f2) * y, *held_eq, bmask * (x - bval) + (1 - bmask) * nu)
     out = ca.densify(ca.horzcat(F, ca.jacobian(F, z)))
     return maybe_jit_function("held_set_kkt", [z, par], [out], jit=jit)
@@ -102,8 +112,10 @@ class KKTEvaluator:
         self._buf.set_arg(0, memoryview(self._z))
         self._buf.set_arg(1, memoryview(self._par))
         self._buf.set_res(0, memoryview(self._out))
+        self.calls = 0          # evaluations so far (the work of a solve, reported as iterations)
 
     def __call__(self, z, par):
+        self.calls += 1
         self._z[:] = z
         self._par[:] = par
         self._eval()
@@ -111,18 +123,34 @@ class KKTEvaluator:
 
 
 def _newton(F, z, par, tol, max_iter, lbx, ubx, free):
-    """Damped Newton on F(z) = 0 (backtracking on ‖F‖).  Stops early when a variable of
-    ``free`` (not at an active bound) leaves the box [lbx, ubx]: the active set is wrong.
-    Returns (z, F(z), ∂F/∂z, state) with state 'ok', 'bound' or 'fail'."""
+    """Damped Newton on F(z) = 0 (backtracking on ‖F‖), bound-aware: a Newton step that
+    would take a variable of ``free`` (not at an active bound) out of the box [lbx, ubx]
+    stops at the first bound it meets, which the caller then activates (one at a time:
+    activating every violated bound at once over-constrains the fixed feet).
+    Returns (z, F(z), ∂F/∂z, state, block) with state 'ok', 'bound' or 'fail' and block
+    (index, 'lb'/'ub') of the blocking bound, else None."""
     r, Jz = F(z, par)
     nr = float(np.linalg.norm(r))
     for _ in range(max_iter):
         if nr <= tol:
-            return z, r, Jz, "ok"
+            return (*_polish(F, z, r, Jz, par, nr), None)
         try:
             dz = np.linalg.solve(Jz, -r)
         except np.linalg.LinAlgError:
-            return z, r, Jz, "fail"
+            return z, r, Jz, "fail", None
+        x, dx = z[_X], dz[_X]
+        box = free & _LENGTHS      # the α window (±100°) only meets wild early steps: ignored here
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tl = np.where(box & (dx < 0), (lbx - x) / dx, np.inf)
+            tu = np.where(box & (dx > 0), (ubx - x) / dx, np.inf)
+        i_l, i_u = int(np.argmin(tl)), int(np.argmin(tu))
+        tb = min(tl[i_l], tu[i_u])
+        if tb < 1.0:
+            i, side = (i_l, "lb") if tl[i_l] <= tu[i_u] else (i_u, "ub")
+            zt = z + max(tb, 0.0) * dz
+            zt[i] = lbx[i] if side == "lb" else ubx[i]
+            rt, Jt = F(zt, par)
+            return zt, rt, Jt, "bound", (i, side)
         t = 1.0
         while t >= 1e-3:
             zt = z + t * dz
@@ -132,16 +160,31 @@ def _newton(F, z, par, tol, max_iter, lbx, ubx, free):
                 break
             t *= 0.5
         else:
-            return z, r, Jz, "fail"
+            return z, r, Jz, "fail", None
         z, r, Jz, nr = zt, rt, Jt, nt
-        x = z[_X]
-        if np.any(free & ((x < lbx - 1e-12) | (x > ubx + 1e-12))):
-            return z, r, Jz, "bound"
-    return z, r, Jz, "ok" if nr <= tol else "fail"
+    if nr <= tol:
+        return (*_polish(F, z, r, Jz, par, nr), None)
+    return z, r, Jz, "fail", None
+
+
+def _polish(F, z, r, Jz, par, nr, steps=2):
+    """Full Newton steps past the tolerance while ‖F‖ keeps falling (quadratic
+    convergence: the fixed feet then hold to rounding, as the certificate asks)."""
+    for _ in range(steps):
+        try:
+            zt = z - np.linalg.solve(Jz, r)
+        except np.linalg.LinAlgError:
+            break
+        rt, Jt = F(zt, par)
+        nt = float(np.linalg.norm(rt))
+        if not nt < 0.5 * nr:
+            break
+        z, r, Jz, nr = zt, rt, Jt, nt
+    return z, r, Jz, "ok"
 
 
 def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10, kkt_tol=1e-10,
-                   max_rounds=10, max_newton=30):
+                   max_rounds=12, max_newton=30, bounds=(), bound_tol=1e-9):
     """Certified optimum from the guess ``held`` (term names), or None.  The bounds that
     x_start sits on start active.
 
@@ -155,9 +198,12 @@ def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10
     held = set(held) & present
     z = np.zeros(NZ)
     z[_X] = np.clip(x_start, lbx, ubx)
-    # the start's variables at a bound begin active (the lengths of the previous pose)
-    lower = set(np.nonzero(z[_X] <= lbx)[0].tolist())
-    upper = set(np.nonzero(z[_X] >= ubx)[0].tolist())
+    # the start's variables at a bound (to bound_tol, relative) begin active, and so do the
+    # hinted ones (e.g. the active bounds of the previous step of the same kind)
+    tb = bound_tol * np.maximum(1.0, np.abs(np.where(np.isfinite(lbx), lbx, 0.0)))
+    lower = set(np.nonzero(z[_X] <= lbx + tb)[0].tolist()) | {i for i, sd in bounds if sd == "lb"}
+    upper = set(np.nonzero(z[_X] >= ubx - tb)[0].tolist()) | {i for i, sd in bounds if sd == "ub"}
+    upper -= lower
     w = {k: terms[k][0] for k in terms}
     tol = kkt_tol * (1.0 + _DEG * max(w.values()))    # F's stationarity rows scale with w·180/π
     scale = {"l": 1e-9 * float(np.max(p[20:25])), "a": 1e-7, "o": 1e-7}
@@ -171,12 +217,15 @@ def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10
         hm = np.array([float(k in held) for k in ("l", "a", "o")])
         par = np.concatenate([p, fmask, s, hm, bmask, bval])
         z[_X] = _off_kinks(z[_X], terms, present - held, bmask)
-        z = _least_squares_multipliers(F, z, par)
-        z, r, Jz, state = _newton(F, z, par, tol, max_newton, lbx, ubx, bmask == 0)
+        z = _least_squares_multipliers(F, z, par, terms, present - held)
+        z, r, Jz, state, block = _newton(F, z, par, tol, max_newton, lbx, ubx, bmask == 0)
         if state == "fail":
             return None
         x = z[_X]
         changed = False
+        if block is not None:
+            (lower if block[1] == "lb" else upper).add(block[0])
+            changed = True
         # primal: bounds
         for i in range(13):
             if i not in lower and i not in upper:
@@ -207,7 +256,7 @@ def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10
                 if i not in lower and i not in upper:
                     z[35 + i] = 0.0
             continue
-        detail = _second_order(Jz, par, fmask, held)
+        detail = _second_order(_hessian(Jz, x, terms, present - held), Jz, par, fmask, held)
         if detail is None:
             return None
         feet_err = float(np.max(np.abs(r[_Y]))) if fmask.any() else 0.0
@@ -218,15 +267,29 @@ def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10
     return None
 
 
-def _least_squares_multipliers(F, z, par):
-    """Multipliers that best satisfy stationarity at the current x (∇_x L is affine in
-    them; the masked-out ones have zero columns and stay 0): Newton on the KKT system
-    diverges from multipliers far off."""
+def _least_squares_multipliers(F, z, par, terms, free):
+    """Multipliers at the current x: μ_k = w_k r_k/‖r_k‖ of the free terms, the others
+    those that best satisfy stationarity (∇_x L is affine in them; the masked-out ones
+    have zero columns and stay 0): Newton on the KKT system diverges from multipliers far off."""
+    z = z.copy()
+    fixed = par[25:29] > 0
+    cols = np.ones(NZ - 13, bool)
+    for k in free:
+        w, A, b = terms[k]
+        r = A @ z[_X] - b
+        sl = _MU[k]
+        mu = w * r / max(np.linalg.norm(r), 1e-300)
+        if k == "o":
+            z[sl] = 0.0
+            z[np.arange(sl.start, sl.stop)[fixed]] = mu
+        else:
+            z[sl] = mu
+        cols[sl.start - 13:sl.stop - 13] = False
     r, Jz = F(z, par)
     G = Jz[:13, 13:]
-    g0 = r[:13] - G @ z[13:]
-    z = z.copy()
-    z[13:] = np.linalg.lstsq(G, -g0, rcond=None)[0]
+    g0 = r[:13] - G[:, cols] @ z[13:][cols]
+    sol = np.linalg.lstsq(G[:, cols], -g0, rcond=None)[0]
+    z[13:][cols] = sol
     return z
 
 
@@ -248,10 +311,22 @@ def _off_kinks(x, terms, free, bmask):
     return x
 
 
-def _second_order(Jz, par, fmask, held):
-    """The Hessian of L (∂F_x/∂x) on the null space of the active constraints' Jacobian must
-    be PSD (relative tolerance); returns its least eigenvalue or None."""
-    H = Jz[:13, :13]
+def _hessian(Jz, x, terms, free):
+    """∇²_x L: ∂F_x/∂x (the constraints' curvature yᵀc'') plus the curvature of each free
+    norm, w_k A_kᵀ (I − r̂ r̂ᵀ)/‖r_k‖ A_k (F carries it in the μ_k rows, not in ∂F_x/∂x)."""
+    H = Jz[:13, :13].copy()
+    for k in free:
+        w, A, b = terms[k]
+        r = A @ x - b
+        n = float(np.linalg.norm(r))
+        u = r / n
+        H += w / n * (A.T @ A - np.outer(A.T @ u, A.T @ u))
+    return H
+
+
+def _second_order(H, Jz, par, fmask, held):
+    """The Hessian of L (``H``) on the null space of the active constraints' Jacobian (rows
+    of ∂F/∂x) must be PSD (relative tolerance); returns its least eigenvalue or None."""
     active = np.zeros(NZ, bool)
     active[_Y] = np.repeat(fmask > 0, 2)
     for k in held:

@@ -24,6 +24,14 @@ one CasADi Function (feet, Jacobian, Hessian of yᵀ·feet) built once per proce
 Exact J = 0 cases (the reference fits the fixed feet) are placed in closed form.  The
 iteration starts from the better (lower J after projection onto the feet constraints) of
 the previous pose and the reference pose rigidly placed on the fixed feet.
+Fast path (``fast_path=True``, the default with 'socp'): before the conic route a step
+tries Newton's method on the KKT equations of a guessed held set and active bounds
+(geckoopt.held_set_newton), accepted only with its numerical certificate (subgradient,
+multiplier signs, second-order condition); the guess comes from the ``hint`` (in a gait:
+the previous step of the same fixation, else the last step, whose held set serves its
+mirror image).  ``StepResult.route`` says which route answered ('held_set', 'socp',
+'closed_form').  The KKT Function is interpreted (buffer calls): a JIT build costs ~5 s
+per process, more than it saves in a CLI call or a sweep worker.
 ``PoseSimulator.step_batch`` and ``simulate_gaits`` solve independent problems in lock
 step (one mapped CasADi call per round for all unfinished problems, one Clarabel solve
 per problem) with the same answers as ``step``; geckoopt.sweep uses them.
@@ -58,11 +66,11 @@ import numpy as np
 from . import kinematics
 from .gait import reference_sequence
 from .pose import Pose
-from .robot import FOOT_MARKER, OM, Robot, get_robot, get_weights
+from .robot import FOOT_MARKER, MIRROR_FEET, OM, Robot, get_robot, get_weights
 from .solvers import CONVERGED, FAILED, SolveError, SolveStatus, build_nlpsol, classify
 
 __all__ = ["PoseSimulator", "StepResult", "GaitResult", "simulate_gait", "simulate_gaits", "cycle_motion", "SOLVERS",
-           "stress", "DEFAULT_SOLVER", "FORMS", "ELL_RANGE", "ALPHA_WINDOW_DEG"]
+           "stress", "DEFAULT_SOLVER", "FORMS", "ELL_RANGE", "ALPHA_WINDOW_DEG", "FAST_PATH_DEFAULT"]
 
 DEFAULT_SOLVER = "socp"
 """Default solver, chosen by benchmarks/pose_simulation.py (see benchmarks/RESULTS.md)."""
@@ -74,6 +82,9 @@ ELL_RANGE = (0.9, 1.1)
 """Bounds of the limb lengths relative to the nominal lengths (MODEL.md §3)."""
 ALPHA_WINDOW_DEG = 100.0
 """Half width of the window of α around α_ref (deg)."""
+FAST_PATH_DEFAULT = True
+"""PoseSimulator(fast_path=None) default: try the certified held-set KKT Newton
+(geckoopt.held_set_newton) before the conic route (solver 'socp', paper form)."""
 
 _DEG = 180.0 / np.pi
 _RAD = np.pi / 180.0
@@ -242,6 +253,33 @@ def _vanishing(terms, x):
     return tuple(k for k in GROUPS if k in terms and np.linalg.norm(terms[k][1] @ x - terms[k][2]) <= 1e-7)
 
 
+def _active_bounds(x, lbx, ubx, tol=1e-9):
+    """The bounds x sits on (to ``tol`` relative): tuple of (index, 'lb'/'ub')."""
+    out = []
+    for i in range(x.size):
+        if np.isfinite(lbx[i]) and x[i] <= lbx[i] + tol * max(1.0, abs(lbx[i])):
+            out.append((i, "lb"))
+        elif np.isfinite(ubx[i]) and x[i] >= ubx[i] - tol * max(1.0, abs(ubx[i])):
+            out.append((i, "ub"))
+    return tuple(out)
+
+
+def _hint_for(hint, pattern):
+    """The fast path's guess from the StepResult ``hint`` of an earlier step: with the same
+    fixation its (α (rad), ℓ, held set, active bounds); with the mirror-image fixation
+    (left and right swapped, robot.MIRROR_FEET: the other step of a gait cycle) only its
+    held set, (None, None, held, ()) (its shape and bounds mirrored certified less often
+    than the reference shape on the benchmark poses); None when the hint does not fit."""
+    if hint is None or hint.route == "closed_form" or not hint.ok:
+        return None
+    fix = tuple(int(v) for v in hint.pose.fix)
+    if fix == tuple(pattern):
+        return np.radians(hint.pose.alpha), np.asarray(hint.pose.ell, float), hint.zero, hint.bounds
+    if tuple(fix[j] for j in MIRROR_FEET) == tuple(pattern):
+        return None, None, hint.zero, ()
+    return None
+
+
 _MAP_SIZES = (1, 2, 4, 8, 16, 32, 64, 128, 256)
 
 
@@ -309,6 +347,11 @@ class StepResult:
     residual: float
     zero: tuple = ()
     """Terms of J that vanish at the solution ('l', 'a', 'o'; paper form)."""
+    route: str = "socp"
+    """How it was solved: 'held_set' (certified KKT Newton fast path), 'socp', 'closed_form'
+    (J = 0), or the nlpsol solver's name."""
+    bounds: tuple = ()
+    """Active bounds at the solution: (index into x, 'lb'/'ub') (solver 'socp')."""
 
     @property
     def ok(self) -> bool:
@@ -324,7 +367,8 @@ class PoseSimulator:
     form: 'paper' (sum of norms) or 'squared'; strict: raise SolveError on a failed
     solve (default) or return flagged results; solver_options: for 'socp' keyword
     arguments of geckoopt.conic_sqp.ConicSQP (max_iter, feas_tol, ...), else merged into
-    the nlpsol options.  The CasADi solvers are shared between simulators with the same
+    the nlpsol options; fast_path: try the certified held-set Newton first (solver 'socp',
+    paper form; default FAST_PATH_DEFAULT; it ignores solver_options).  The CasADi solvers are shared between simulators with the same
     (form, solver, solver_options).
 
     With the nlpsol solvers the paper form is solved by an active set over the three terms: a term
@@ -340,7 +384,8 @@ class PoseSimulator:
     max_subproblems = 8
 
     def __init__(self, robot="vS11", weights="schiller2020", solver: str | None = None,
-                 form: str = "paper", strict: bool = True, solver_options: dict | None = None):
+                 form: str = "paper", strict: bool = True, solver_options: dict | None = None,
+                 fast_path: bool | None = None):
         if form not in FORMS:
             raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         self.robot: Robot = robot if isinstance(robot, Robot) else get_robot(robot)
@@ -355,6 +400,9 @@ class PoseSimulator:
             self._conic = ConicSQP(delta=_DELTA, **(solver_options or {}))
         else:
             self._get((0, 1, 1, 0), ())  # fail early on a bad solver name; the rest lazily
+        self.fast_path = (FAST_PATH_DEFAULT if fast_path is None else bool(fast_path)) \
+            and self.solver == "socp" and self.form == "paper"
+        self._kkt = None
 
     def __repr__(self):
         return (f"PoseSimulator(robot={self.robot.name!r}, weights={self.weights}, "
@@ -391,17 +439,24 @@ class PoseSimulator:
 
     # ---- one pose
     def step(self, prev: Pose, alpha_ref_deg, fix, weights=None, x0: Pose | None = None,
-             strict: bool | None = None, zero_hint: tuple | None = None) -> StepResult:
+             strict: bool | None = None, zero_hint: tuple | None = None,
+             hint: "StepResult | None" = None) -> StepResult:
         """The pose after ``prev`` for the reference α_ref (deg) and fixation ``fix``.
 
         weights: override this simulator's weights for the call; x0: start point
         (default: ``prev``, the warm start of a gait); zero_hint: the starting set of
         vanishing terms (e.g. ``result.zero`` of the step two poses earlier in a gait;
-        it changes the work, not the answer's optimality conditions).  Raises
+        it changes the work, not the answer's optimality conditions).  hint: the StepResult
+        of the previous step of the same fixation in a gait (or of the mirrored one) for the
+        fast path (its held set, active bounds and shape seed the KKT Newton).  Raises
         SolveError on a failed solve unless strict=False (then check ``result.ok``).
         """
         pattern, aref, w, p, xs, lbx, ubx = self._inputs(prev, alpha_ref_deg, fix, weights, x0)
         if self.solver == "socp":
+            fast = self._fast(pattern, xs, p, lbx, ubx, w, hint)
+            if fast is not None:
+                return self._result(prev, pattern, aref, w, p, lbx, ubx, *fast[:4], strict, route="held_set",
+                                    bounds=fast[4])
             xs, status, its, zero = self._socp(pattern, xs, p, lbx, ubx, w)
         elif self.form == "squared":
             xs, status, its = self._solve(pattern, (), xs, p, lbx, ubx)[0:3]
@@ -410,7 +465,8 @@ class PoseSimulator:
             xs, status, its, zero = self._active_set(pattern, xs, p, lbx, ubx, w, zero_hint)
         return self._result(prev, pattern, aref, w, p, lbx, ubx, xs, status, its, zero, strict)
 
-    def _result(self, prev, pattern, aref, w, p, lbx, ubx, xs, status, its, zero, strict, feet=None) -> StepResult:
+    def _result(self, prev, pattern, aref, w, p, lbx, ubx, xs, status, its, zero, strict, feet=None,
+                route=None, bounds=None) -> StepResult:
         """The StepResult of a solve: pose, residual check, J (as ``stress``, from the affine
         residuals); raises on failure if strict."""
         pose = self._pose(xs, pattern)
@@ -419,21 +475,31 @@ class PoseSimulator:
             status = SolveStatus(FAILED, f"constraint residual {residual:.1e}", its)
         J = 0.0 if status.solver_status.startswith("J = 0") else \
             _objective(xs, _terms(pattern, p, w), self.form == "squared")
-        res = StepResult(pose, J, status, its, residual, zero)
+        if route is None:
+            route = "closed_form" if status.solver_status.startswith("J = 0") else self.solver
+        if bounds is None:
+            bounds = _active_bounds(xs, lbx, ubx)
+        res = StepResult(pose, J, status, its, residual, zero, route, bounds)
         if not res.ok and (self.strict if strict is None else strict):
             raise SolveError(f"pose simulation (fix={list(pattern)}, α_ref={np.round(aref, 3).tolist()} deg)",
                              res.status)
         return res
 
-    def step_batch(self, prevs, alpha_refs_deg, fixes, weights=None, strict: bool | None = None) -> list:
+    def step_batch(self, prevs, alpha_refs_deg, fixes, weights=None, strict: bool | None = None,
+                   hints=None) -> list:
         """Independent steps solved side by side: the same answers as ``step`` for each
         (prev, α_ref, fix) (the same iteration, problem by problem), but the nonlinear
         evaluations of all unfinished problems are made in one mapped CasADi call per round,
         which removes most of the per-call overhead (solver 'socp'; the nlpsol solvers loop
         over ``step``).  ``weights``: None, one set, or one set per problem.  Every problem
         keeps its own status; with strict (the default of the simulator) the first failed
-        problem raises SolveError after all are solved, else check ``result.ok``."""
+        problem raises SolveError after all are solved, else check ``result.ok``.  hints:
+        None or one ``step`` hint per problem (the fast path runs problem by problem, as in
+        ``step``; the problems it does not certify go to the lock-step conic route)."""
         n = len(prevs)
+        hints = [None] * n if hints is None else list(hints)
+        if len(hints) != n:
+            raise ValueError(f"hints: None or {n} hints, got {len(hints)}")
         arefs = np.asarray(alpha_refs_deg, dtype=float).reshape(n, 5)
         fixes = np.broadcast_to(np.asarray(fixes), (n, 4))
         if weights is None or (len(weights) == 3 and not isinstance(weights, str)
@@ -443,7 +509,8 @@ class PoseSimulator:
         if len(weights) != n:
             raise ValueError(f"weights: one set or {n} sets, got {len(weights)}")
         if self.solver != "socp":
-            return [self.step(pr, a, f, w, strict=strict) for pr, a, f, w in zip(prevs, arefs, fixes, weights)]
+            return [self.step(pr, a, f, w, strict=strict, zero_hint=None if h is None else h.zero)
+                    for pr, a, f, w, h in zip(prevs, arefs, fixes, weights, hints)]
         # the kinematics of all problems in four vectorised calls (a CasADi call per pose
         # and quantity cost more than the solve itself)
         PA = np.array([pr.alpha for pr in prevs])
@@ -460,7 +527,12 @@ class PoseSimulator:
         for i in range(n):
             setups.append(self._inputs(prevs[i], arefs[i], fixes[i], weights[i], None, geos[i]))
         problems, metas, index = [], [], []
+        routes = [None] * n
         for i, (pattern, aref, w, p, xs, lbx, ubx) in enumerate(setups):
+            fast = self._fast(pattern, xs, p, lbx, ubx, w, hints[i])
+            if fast is not None:
+                out[i], routes[i] = fast[:4], ("held_set", fast[4])
+                continue
             prob = self._socp_problem(pattern, xs, p, lbx, ubx, w, geos[i])
             if not isinstance(prob[0], dict):       # J = 0 in closed form
                 out[i] = prob
@@ -474,7 +546,8 @@ class PoseSimulator:
                 out[i] = (res.x, res.status, res.status.iterations, _vanishing(terms, res.x))
         X = np.array([o[0] for o in out])
         new_feet = kinematics.markers(np.degrees(X[:, 0:5]), X[:, 5:10], np.degrees(X[:, 10]), X[:, 11:13]).reshape(n, 6, 2)
-        results = [self._result(prevs[i], *setups[i][:4], *setups[i][5:], *out[i], strict=False, feet=new_feet[i])
+        results = [self._result(prevs[i], *setups[i][:4], *setups[i][5:], *out[i], strict=False, feet=new_feet[i],
+                                **({} if routes[i] is None else dict(route=routes[i][0], bounds=routes[i][1])))
                    for i in range(n)]
         if self.strict if strict is None else strict:
             for res, (pattern, aref, *_) in zip(results, setups):
@@ -482,6 +555,65 @@ class PoseSimulator:
                     raise SolveError(f"pose simulation (fix={list(pattern)}, α_ref={np.round(aref, 3).tolist()} deg)",
                                      res.status)
         return results
+
+    def _fast(self, pattern, xs, p, lbx, ubx, w, hint):
+        """The fast path (geckoopt.held_set_newton): KKT Newton on a guessed held set and
+        active bounds, from the hinted shape (or the reference) rigidly placed on the fixed
+        feet; (x, status, evaluations, zero, bounds) of a certified point, or None (then the
+        conic route solves the step; so it does for J = 0 cases and without fixed feet)."""
+        if not self.fast_path or not any(pattern) or self._maybe_zero_stress(pattern, xs, p, lbx, ubx):
+            return None
+        from .held_set_newton import KKTEvaluator, solve_held_set
+        if self._kkt is None:
+            # interpreted Function through buffers: a JIT build (~5 s) would not pay in a CLI call
+            self._kkt = KKTEvaluator(jit=False)
+        terms = _terms(pattern, p, w)
+        # cold: the reference shape, the heaviest term held, no bound active
+        a, ell, held, bounds = _hint_for(hint, pattern) or (None, None, (max(terms, key=lambda k: terms[k][0]),), ())
+        if a is None:
+            a, ell = p[12:17], p[20:25]
+        x0 = self._placed(pattern, p, a, ell, xs[10])
+        n0 = self._kkt.calls
+        out = solve_held_set(p, pattern, terms, x0, lbx, ubx, held, self._kkt, bounds=bounds)
+        if out is None:
+            return None
+        x, held, bounds, _ = out
+        its = self._kkt.calls - n0
+        zero = _vanishing(terms, x)
+        status = SolveStatus(CONVERGED, f"held-set Newton, certified (H={{{','.join(held)}}}, "
+                                        f"{len(bounds)} active bounds)", its)
+        return x, status, its, zero, tuple(bounds)
+
+    def _maybe_zero_stress(self, pattern, xs, p, lbx, ubx):
+        """Whether J = 0 may be reachable (then the conic route's closed form decides): the
+        start has J = 0, or α_ref placed on the fixed feet keeps their orientations (a
+        necessary condition of _zero_stress_pose, in numpy: φ is affine in α and ε) and
+        the full check (_zero_stress, kinematics calls) agrees."""
+        if max(float(np.max(np.abs(A @ xs - b))) for _, A, b in _terms(pattern, p, np.ones(3)).values()) <= 1e-9:
+            return True
+        M, phi0 = _orientation_map()
+        fixed = [k for k in range(4) if pattern[k]]
+        e = p[8:12][fixed] - (M[fixed] @ p[12:17] + phi0[fixed])
+        if np.max(np.abs(np.angle(np.exp(1j * (e - e[0]))))) > 1e-8:
+            return False
+        return self._zero_stress(pattern, xs, p, lbx, ubx) is not None
+
+    def _placed(self, pattern, p, alpha_rad, ell, eps_near):
+        """The shape (α (rad), ℓ) rigidly placed on the fixed feet (least squares, as
+        _reference_start): x (13)."""
+        fixed = [k for k in range(4) if pattern[k]]
+        body = kinematics.markers(np.degrees(alpha_rad), ell, 0.0)[list(FOOT_MARKER)][fixed]
+        target = p[0:8].reshape(4, 2)[fixed]
+        if len(fixed) == 1:
+            phi0 = np.radians(kinematics.foot_orientations(np.degrees(alpha_rad), 0.0))[fixed]
+            eps = float(p[8:12][fixed][0] - phi0[0])
+        else:
+            bc, tc = body - body.mean(0), target - target.mean(0)
+            eps = float(np.arctan2(np.sum(bc[:, 0] * tc[:, 1] - bc[:, 1] * tc[:, 0]), np.sum(bc * tc)))
+        eps = float(eps_near + np.angle(np.exp(1j * (eps - eps_near))))
+        R = np.array([[np.cos(eps), -np.sin(eps)], [np.sin(eps), np.cos(eps)]])
+        p1 = (target - body @ R.T).mean(0)
+        return np.concatenate([alpha_rad, ell, [eps], p1])
 
     def _socp_problem(self, pattern, xs, p, lbx, ubx, w, geo=None):
         """The conic-SQP problem of one step: (problem dict of ConicSQP.solve_batch, (terms,
@@ -772,11 +904,15 @@ def simulate_gait(q1: float, q2: float, c1: float = 1.0, cycles: int = 1, weight
     refs = reference_sequence(q1, q2, c1, cycles, start, c1_fixed_only)
     poses = [sim.initial_pose(refs[0].alpha_deg, refs[0].fix, eps0_deg, p1)]
     J, statuses, res, its = [0.0], [SolveStatus(CONVERGED, "initial pose", 0)], [0.0], [0]
-    hints = {}
+    hints, last = {}, None
     for ref in refs[1:]:
         key = tuple(ref.fix)
-        r = sim.step(poses[-1], ref.alpha_deg, ref.fix, weights=w, zero_hint=hints.get(key))
-        hints[key] = r.zero
+        # the previous step of the same fixation (A→B steps alternate with B→A), else the
+        # last step (the fast path mirrors it)
+        hint = hints.get(key, last)
+        r = sim.step(poses[-1], ref.alpha_deg, ref.fix, weights=w,
+                     zero_hint=hints[key].zero if key in hints else None, hint=hint)
+        hints[key] = last = r
         poses.append(r.pose)
         J.append(r.stress)
         statuses.append(r.status)
@@ -808,11 +944,14 @@ def simulate_gaits(gaits, simulator: PoseSimulator | None = None, robot="vS11") 
     statuses = [[SolveStatus(CONVERGED, "initial pose", 0)] for _ in specs]
     res = [[0.0] for _ in specs]
     its = [[0] for _ in specs]
+    hints, last = [{} for _ in specs], [None] * len(specs)   # as simulate_gait
     for k in range(1, max(len(r) for r in refs)):
         active = [i for i, r in enumerate(refs) if len(r) > k]
         out = sim.step_batch([poses[i][-1] for i in active], [refs[i][k].alpha_deg for i in active],
-                             [refs[i][k].fix for i in active], weights=[ws[i] for i in active])
+                             [refs[i][k].fix for i in active], weights=[ws[i] for i in active],
+                             hints=[hints[i].get(tuple(refs[i][k].fix), last[i]) for i in active])
         for i, r in zip(active, out):
+            hints[i][tuple(refs[i][k].fix)] = last[i] = r
             poses[i].append(r.pose)
             J[i].append(r.stress)
             statuses[i].append(r.status)

@@ -106,7 +106,8 @@ def test_reference_equal_to_pose_all_feet_fixed_stays_with_zero_stress():
 
 @pytest.mark.parametrize("solver,options", [("socp", {"max_iter": 1}), ("ipopt", {"ipopt": {"max_iter": 1}})])
 def test_strict_raises_and_lenient_flags(solver, options):
-    sim = PoseSimulator(strict=True, solver=solver, solver_options=options)
+    # fast_path=False: the certified fast path does not use the conic solver's options
+    sim = PoseSimulator(strict=True, solver=solver, solver_options=options, fast_path=False)
     prev = Pose.nominal([60, 20, 80, 60, 20], fix=(0, 1, 1, 0))
     with pytest.raises(SolveError):
         sim.step(prev, [10, 80, -80, 10, 80], (1, 0, 0, 1))
@@ -229,7 +230,7 @@ def test_step_batch_gives_the_answers_of_step():
 def test_step_batch_keeps_failures_to_their_problem():
     """With one SQP iteration allowed, a far step fails while a J = 0 step beside it
     succeeds; strict raises SolveError, lenient flags only the failed problem."""
-    sim = PoseSimulator(strict=True, solver_options={"max_iter": 1})
+    sim = PoseSimulator(strict=True, solver_options={"max_iter": 1}, fast_path=False)
     far = Pose.nominal([60, 20, 80, 60, 20], fix=(0, 1, 1, 0))
     still = Pose([20, 70, -35, 10, 60], sim.ell_nom, 37.0, (3.0, -2.0), (1, 1, 1, 1))
     args = ([still, far], [still.alpha, [10, 80, -80, 10, 80]], [(1, 1, 1, 1), (1, 0, 0, 1)])
@@ -249,3 +250,61 @@ def test_simulate_gaits_matches_simulate_gait():
         assert np.array_equal(g.markers, ref.markers)
         assert np.allclose(g.stress, ref.stress, rtol=1e-12, atol=1e-12)
         assert np.array_equal(g.deps_deg, ref.deps_deg) and np.array_equal(g.dx_cm, ref.dx_cm)
+
+
+@pytest.fixture(scope="module")
+def fast_gaits():
+    """Gaits of the three weight sets (2 cycles) with the fast path (the default)."""
+    specs = [dict(q1=80, q2=0.3, weights=(0.1, 1, 10)), dict(q1=60, q2=-0.2, weights=(0.2, 12.1, 6.1)),
+             dict(q1=70, q2=0.1, weights="schiller2020"), dict(q1=90, q2=-0.4, weights=(0.1, 1, 10))]
+    return [(simulate_gait(cycles=2, **spec), spec) for spec in specs]
+
+
+def test_fast_path_results_are_feasible_and_no_worse_than_socp(fast_gaits):
+    """Every step the certified held-set fast path serves keeps the fixed feet (1e-8),
+    holds the bounds, and has J ≤ J of the conic route from the same previous pose
+    (relative 1e-9); the gaits use it at all."""
+    from geckoopt.gait import reference_sequence
+    n_fast = 0
+    for g, spec in fast_gaits:
+        socp = PoseSimulator(weights=spec["weights"], strict=False, fast_path=False)
+        refs = reference_sequence(g.q1, g.q2, cycles=2)
+        for k in range(1, len(refs)):
+            if not g.statuses[k].solver_status.startswith("held-set"):
+                continue
+            n_fast += 1
+            prev, pose = g.poses[k - 1], g.poses[k]
+            fixed = np.asarray(refs[k].fix).astype(bool)
+            assert np.max(np.abs(pose.feet[fixed] - prev.feet[fixed])) <= 1e-8
+            assert np.all(pose.ell >= 0.9 * socp.ell_nom - 1e-12) and np.all(pose.ell <= 1.1 * socp.ell_nom + 1e-12)
+            assert np.all(np.abs(pose.alpha - refs[k].alpha_deg) <= ALPHA_WINDOW_DEG + 1e-9)
+            J = stress(pose, prev, refs[k].alpha_deg, refs[k].fix, spec["weights"], socp.ell_nom)
+            assert J == pytest.approx(g.stress[k], rel=1e-9, abs=1e-12)
+            r = socp.step(prev, refs[k].alpha_deg, refs[k].fix)
+            assert r.ok and r.route == "socp"
+            assert J <= r.stress * (1 + 1e-9) + 1e-12, (spec, k, J, r.stress)
+    assert n_fast >= 4
+
+
+def test_fast_path_off_uses_the_conic_route_only(fast_gaits):
+    """fast_path=False: no step takes the held-set route, and the gait's stresses agree with
+    the fast path's to the conic route's tolerance (both certified optima)."""
+    g, spec = fast_gaits[0]
+    sim = PoseSimulator(weights=spec["weights"], fast_path=False)
+    ref = simulate_gait(cycles=2, simulator=sim, **spec)
+    assert not any(s.solver_status.startswith("held-set") for s in ref.statuses)
+    assert np.allclose(ref.stress, g.stress, rtol=1e-6, atol=1e-9)
+
+
+def test_hint_for_same_and_mirrored_fixation():
+    """A hint of the same fixation gives its shape, held set and bounds; of the mirror-image
+    fixation only its held set; of any other fixation nothing."""
+    from geckoopt.simulation import _hint_for
+    sim = PoseSimulator(weights=(0.1, 1, 10))
+    prev = Pose.nominal([80, 10, -30, 80, 10], fix=(1, 0, 0, 1))
+    r = sim.step(prev, [10, 80, 30, 10, 80], (0, 1, 1, 0))
+    a, ell, held, bounds = _hint_for(r, (0, 1, 1, 0))
+    assert np.allclose(np.degrees(a), r.pose.alpha) and np.array_equal(ell, r.pose.ell)
+    assert held == r.zero and bounds == r.bounds
+    assert _hint_for(r, (1, 0, 0, 1)) == (None, None, r.zero, ())
+    assert _hint_for(r, (1, 1, 0, 0)) is None
