@@ -287,9 +287,10 @@ def _least_squares_multipliers(F, z, par, terms, free):
         cols[sl.start - 13:sl.stop - 13] = False
     r, Jz = F(z, par)
     G = Jz[:13, 13:]
+    cols &= np.any(G != 0, axis=0)      # masked-out multipliers: zero columns, stay 0
     g0 = r[:13] - G[:, cols] @ z[13:][cols]
-    sol = np.linalg.lstsq(G[:, cols], -g0, rcond=None)[0]
-    z[13:][cols] = sol
+    zm = z[13:]
+    zm[cols] = np.linalg.lstsq(G[:, cols], -g0, rcond=None)[0]
     return z
 
 

@@ -264,6 +264,28 @@ def _active_bounds(x, lbx, ubx, tol=1e-9):
     return tuple(out)
 
 
+_BODY = threading.local()
+
+
+def _body_feet(alpha_rad, ell):
+    """Feet (4, 2) of the shape (α (rad), ℓ) at ε = 0, p1 = 0: kinematics.MARKERS through
+    its buffer interface (a few µs instead of ~0.1 ms per call; one buffer per thread)."""
+    ev = getattr(_BODY, "ev", None)
+    if ev is None:
+        ins = [np.zeros(5), np.zeros(5), np.zeros(1), np.zeros(2)]
+        out = np.zeros(12)
+        buf, call = kinematics.MARKERS.buffer()
+        for i, a in enumerate(ins):
+            buf.set_arg(i, memoryview(a))
+        buf.set_res(0, memoryview(out))
+        ev = _BODY.ev = (ins, out, call, buf)
+    ins, out, call, _ = ev
+    ins[0][:] = alpha_rad
+    ins[1][:] = ell
+    call()
+    return out.reshape(6, 2)[list(FOOT_MARKER)].copy()
+
+
 def _hint_for(hint, pattern):
     """The fast path's guess from the StepResult ``hint`` of an earlier step: with the same
     fixation its (α (rad), ℓ, held set, active bounds); with the mirror-image fixation
@@ -600,13 +622,13 @@ class PoseSimulator:
 
     def _placed(self, pattern, p, alpha_rad, ell, eps_near):
         """The shape (α (rad), ℓ) rigidly placed on the fixed feet (least squares, as
-        _reference_start): x (13)."""
+        _reference_start): x (13), a start point only (buffered kinematics call)."""
         fixed = [k for k in range(4) if pattern[k]]
-        body = kinematics.markers(np.degrees(alpha_rad), ell, 0.0)[list(FOOT_MARKER)][fixed]
+        body = _body_feet(alpha_rad, ell)[fixed]
         target = p[0:8].reshape(4, 2)[fixed]
         if len(fixed) == 1:
-            phi0 = np.radians(kinematics.foot_orientations(np.degrees(alpha_rad), 0.0))[fixed]
-            eps = float(p[8:12][fixed][0] - phi0[0])
+            M, phi0 = _orientation_map()
+            eps = float(p[8:12][fixed][0] - (M[fixed] @ alpha_rad + phi0[fixed])[0])
         else:
             bc, tc = body - body.mean(0), target - target.mean(0)
             eps = float(np.arctan2(np.sum(bc[:, 0] * tc[:, 1] - bc[:, 1] * tc[:, 0]), np.sum(bc * tc)))
