@@ -1,7 +1,9 @@
 """Benchmark of the pose simulation: time per pose of each solver and of an SLSQP reference
 formulation (scipy, non-smooth J, finite-difference gradients) on the same poses of real
 gaits, in one run, serial and batched (PoseSimulator.step_batch); plus the Figure 11 grid (77
-gaits) serial, batched and in 2 processes.  Run: python -m benchmarks.pose_simulation 200 50"""
+gaits) serial, batched and in 2 processes.  The conic route ('socp') runs with the certified
+held-set fast path (the default; hinted as in a gait: the previous step of the same
+fixation, else the last step) and without it.  Run: python -m benchmarks.pose_simulation 200 50"""
 from __future__ import annotations
 
 import sys
@@ -44,33 +46,61 @@ def _grid():
     return np.arange(30.0, 91.0, 10.0), np.round(np.arange(-0.5, 0.51, 0.1), 1) + 0.0
 
 
+def _gait_hints(probs, results):
+    """The hint simulate_gait gives each step: the result of the previous step of the same
+    fixation in the same gait, else of the gait's last step (None for a gait's first)."""
+    hints, by_key, last = [], {}, {}
+    for pr, r in zip(probs, results):
+        g = pr.name.split(" step")[0] + str(pr.weights)
+        key = tuple(int(v) for v in pr.fix)
+        hints.append(by_key.get((g, key), last.get(g)))
+        by_key[(g, key)] = last[g] = r
+    return hints
+
+
 def main():
     probs = gait_problems(N_POSES, seed=0)
     rows, times = [], {}
-    for solver in ("socp", "ipopt", "sqpmethod"):
+    # (label, key, solver, fast path, gait hints)
+    modes = [("socp + held-set fast path, gait hints (default)", "fast", "socp", True, True),
+             ("socp + held-set fast path, no hints (cold)", "fast_cold", "socp", True, False),
+             ("socp, conic route only (fast_path=False)", "socp", "socp", False, False),
+             ("ipopt", "ipopt", "ipopt", False, False), ("sqpmethod", "sqpmethod", "sqpmethod", False, False)]
+    hints = [None] * len(probs)
+    for label, key, solver, fast, hinted in modes:
         sims = {}
-        t_all, ok = [], 0
-        for pr in probs:
-            sim = sims.setdefault(pr.weights, PoseSimulator(weights=pr.weights, solver=solver, strict=False))
+        t_all, ok, served, results = [], 0, 0, []
+        for i, pr in enumerate(probs):
+            sim = sims.setdefault(pr.weights, PoseSimulator(weights=pr.weights, solver=solver, strict=False,
+                                                            fast_path=fast))
+            h = _gait_hints(probs[:i + 1], results + [None])[-1] if hinted else None
             t = time.perf_counter()
-            r = sim.step(pr.prev, pr.alpha_ref_deg, pr.fix)
+            r = sim.step(pr.prev, pr.alpha_ref_deg, pr.fix, hint=h)
             t_all.append(time.perf_counter() - t)
+            results.append(r)
             ok += r.ok
-        times[solver] = np.median(t_all)
-        rows.append((solver, solver, len(probs), times[solver] * 1e3, 100.0 * ok / len(probs)))
-    # batched: the same poses (independent problems) in one lock-step call; time per pose =
-    # total / poses, median over repeats
-    sim = PoseSimulator(strict=False)
+            served += r.route == "held_set"
+        if key == "fast":
+            hints = _gait_hints(probs, results)
+        times[key] = np.median(t_all)
+        rows.append((label, key, len(probs), times[key] * 1e3, np.mean(t_all) * 1e3, 100.0 * served / len(probs),
+                     100.0 * ok / len(probs)))
+    # batched: the same poses (independent problems) in one lock-step call (with the fast
+    # path: the same hints); time per pose = total / poses, median over repeats
     args = ([pr.prev for pr in probs], [pr.alpha_ref_deg for pr in probs], [pr.fix for pr in probs])
     ws = [pr.weights for pr in probs]
-    t_rep = []
-    for _ in range(5):
-        t = time.perf_counter()
-        out = sim.step_batch(*args, weights=ws)
-        t_rep.append((time.perf_counter() - t) / len(probs))
-    times["batch"] = np.median(t_rep)
-    rows.append(("socp, step_batch of all poses (total/poses)", "batch", len(probs), times["batch"] * 1e3,
-                 100.0 * sum(r.ok for r in out) / len(probs)))
+    for label, key, fast in (("socp + fast path, step_batch of all poses (total/poses)", "batch_fast", True),
+                             ("socp only, step_batch of all poses (total/poses)", "batch", False)):
+        sim = PoseSimulator(strict=False, fast_path=fast)
+        t_rep = []
+        for _ in range(3):
+            t = time.perf_counter()
+            out = sim.step_batch(*args, weights=ws, hints=hints if fast else None)
+            t_rep.append((time.perf_counter() - t) / len(probs))
+        times[key] = np.median(t_rep)
+        rows.append((label, key, len(probs), times[key] * 1e3, times[key] * 1e3,
+                     100.0 * sum(r.route == "held_set" for r in out) / len(probs),
+                     100.0 * sum(r.ok for r in out) / len(probs)))
     t_all, ok = [], 0
     ell_nom = PoseSimulator().ell_nom
     for pr in probs[:N_SLSQP]:
@@ -79,34 +109,45 @@ def main():
         t_all.append(time.perf_counter() - t)
         ok += o
     times["slsqp"] = np.median(t_all)
-    rows.append(("SLSQP (scipy, FD gradients)", "slsqp", N_SLSQP, times["slsqp"] * 1e3, 100.0 * ok / N_SLSQP))
+    rows.append(("SLSQP (scipy, FD gradients)", "slsqp", N_SLSQP, times["slsqp"] * 1e3, np.mean(t_all) * 1e3, 0.0,
+                 100.0 * ok / N_SLSQP))
     q1s, q2s = _grid()
     w = (0.1, 1, 10)
-    sim = PoseSimulator(weights=w, strict=False)
     grid = {}
-    t = time.perf_counter()
-    nbad = sum(not simulate_gait(q1, q2, weights=w, simulator=sim).ok for q1 in q1s for q2 in q2s)
-    grid["serial (simulate_gait per gait)"] = (time.perf_counter() - t, nbad)
-    t = time.perf_counter()
-    gs = simulate_gaits([dict(q1=q1, q2=q2, weights=w) for q1 in q1s for q2 in q2s], simulator=sim)
-    grid["batched (simulate_gaits, all 77 in lock step)"] = (time.perf_counter() - t, sum(not g.ok for g in gs))
+    for fast in (True, False):
+        sim = PoseSimulator(weights=w, strict=False, fast_path=fast)
+        tag = "fast path + socp" if fast else "socp only"
+        t = time.perf_counter()
+        gs = [simulate_gait(q1, q2, weights=w, simulator=sim) for q1 in q1s for q2 in q2s]
+        served = sum(s.solver_status.startswith("held-set") for g in gs for s in g.statuses)
+        grid[f"serial (simulate_gait per gait), {tag}"] = (time.perf_counter() - t, sum(not g.ok for g in gs),
+                                                          served)
+        t = time.perf_counter()
+        gs = simulate_gaits([dict(q1=q1, q2=q2, weights=w) for q1 in q1s for q2 in q2s], simulator=sim)
+        served = sum(s.solver_status.startswith("held-set") for g in gs for s in g.statuses)
+        grid[f"batched (simulate_gaits, all 77 in lock step), {tag}"] = (time.perf_counter() - t,
+                                                                       sum(not g.ok for g in gs), served)
     for workers in (1, 2):
         t = time.perf_counter()
         sw = sweep(q1s, q2s, weights=[w], workers=workers, progress=False)
-        name = f"geckoopt.sweep, {workers} process{'es (incl. start-up)' if workers > 1 else ''} (batched)"
-        grid[name] = (time.perf_counter() - t, int((~sw.converged).any(axis=-1).sum()))
-    body = ["| solver | poses | median ms/pose | ratio SLSQP/solver | converged % |", "|---|---|---|---|---|"]
-    for name, key, n, ms, conv in rows:
-        body.append(f"| {name} | {n} | {ms:.2f} | {times['slsqp'] / times[key]:.1f} | {conv:.1f} |")
+        name = f"geckoopt.sweep, {workers} process{'es (incl. start-up)' if workers > 1 else ''} (batched, default)"
+        grid[name] = (time.perf_counter() - t, int((~sw.converged).any(axis=-1).sum()), None)
+    body = ["| solver | poses | median ms/pose | mean ms/pose | served by fast path % | ratio SLSQP/solver "
+            "(medians) | converged % |", "|---|---|---|---|---|---|---|"]
+    for name, key, n, ms, mean, share, conv in rows:
+        body.append(f"| {name} | {n} | {ms:.2f} | {mean:.2f} | {share:.1f} | {times['slsqp'] / times[key]:.1f} "
+                    f"| {conv:.1f} |")
     body.append("\nsqpmethod: its time is a time to failure (it converges on almost none of the poses), not a "
                 "solve time; ipopt fails on some poses too (see converged %).")
     body.append("\nFigure 11 grid (77 gaits = 154 solved poses, weights 0.1/1/10, solver socp):\n")
-    body.append("| mode | seconds | gaits with a failed solve |")
-    body.append("|---|---|---|")
-    for name, (sec, bad) in grid.items():
-        body.append(f"| {name} | {sec:.2f} | {bad} |")
+    body.append("| mode | seconds | gaits with a failed solve | poses served by the fast path |")
+    body.append("|---|---|---|---|")
+    for name, (sec, bad, served) in grid.items():
+        body.append(f"| {name} | {sec:.2f} | {bad} | {'' if served is None else served} |")
     body.append("\nPoses: the steps of random real gaits (problems/pose_simulation.gait_problems, seed 0, "
-                "three weight sets in turn); every mode solves the same poses in the same process. SLSQP is "
+                "three weight sets in turn); every mode solves the same poses in the same process; the "
+                "hinted fast path gets the hints simulate_gait would give (results of the earlier steps of the "
+                "same gait in that run). SLSQP is "
                 "run on the first poses only (median time per pose). The batched modes give the same poses "
                 "as the serial ones bit for bit (tests/test_simulation.py).")
     text = "\n".join(body)
