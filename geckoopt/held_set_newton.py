@@ -35,7 +35,8 @@ converged iterates get up to two polishing steps (the feet then hold to rounding
 Use (issue 3, fifth round): PoseSimulator(fast_path=True) (the default) tries it first,
 seeded with the previous step of the same fixation in a gait (shape, held set, bounds) or
 the held set of the mirror-image step, and falls back to the conic route when it does not
-certify.  On the 200 benchmark gait steps it certifies 149 (75 %), every certified J ≤ the
+certify.  On the 200 benchmark gait steps it certifies 146 (73 %; at most 60 evaluations of F
+per attempt), every certified J ≤ the
 conic route's J·(1 + 1e-9); see benchmarks/RESULTS.md for the times.
 """
 from __future__ import annotations
@@ -122,18 +123,21 @@ class KKTEvaluator:
         return self._out[0].copy(), self._out[1:].T.copy()
 
 
-def _newton(F, z, par, tol, max_iter, lbx, ubx, free):
+def _newton(F, z, par, tol, max_iter, lbx, ubx, free, limit=None):
     """Damped Newton on F(z) = 0 (backtracking on ‖F‖), bound-aware: a Newton step that
     would take a variable of ``free`` (not at an active bound) out of the box [lbx, ubx]
     stops at the first bound it meets, which the caller then activates (one at a time:
     activating every violated bound at once over-constrains the fixed feet).
     Returns (z, F(z), ∂F/∂z, state, block) with state 'ok', 'bound' or 'fail' and block
-    (index, 'lb'/'ub') of the blocking bound, else None."""
+    (index, 'lb'/'ub') of the blocking bound, else None; 'fail' too once F.calls passes
+    ``limit``."""
     r, Jz = F(z, par)
     nr = float(np.linalg.norm(r))
     for _ in range(max_iter):
         if nr <= tol:
             return (*_polish(F, z, r, Jz, par, nr), None)
+        if limit is not None and F.calls > limit:
+            return z, r, Jz, "fail", None
         try:
             dz = np.linalg.solve(Jz, -r)
         except np.linalg.LinAlgError:
@@ -184,7 +188,8 @@ def _polish(F, z, r, Jz, par, nr, steps=2):
 
 
 def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10, kkt_tol=1e-10,
-                   max_rounds=12, max_newton=30, bounds=(), bound_tol=1e-9):
+                   max_rounds=12, max_newton=30, bounds=(), bound_tol=1e-9,
+                   max_evals=None):
     """Certified optimum from the guess ``held`` (term names), or None.  The bounds that
     x_start sits on start active.
 
@@ -192,8 +197,10 @@ def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10
     present terms {name: (w, A, b)} (r = A x − b, as simulation._terms); x_start: start
     point (rad, length unit); F: a KKTEvaluator.  Returns (x, held, bounds, detail) with
     bounds a tuple of (index, 'lb'/'ub') and detail the least reduced Hessian eigenvalue,
-    or None when no certified point was found."""
+    or None when no certified point was found.  max_evals: give up after that many
+    evaluations of F (a KKTEvaluator counts them; checked between Newton steps)."""
     fmask = np.asarray(pattern, float)
+    calls0 = getattr(F, "calls", 0)
     present = set(terms)
     held = set(held) & present
     z = np.zeros(NZ)
@@ -218,8 +225,9 @@ def solve_held_set(p, pattern, terms, x_start, lbx, ubx, held, F, feas_tol=1e-10
         par = np.concatenate([p, fmask, s, hm, bmask, bval])
         z[_X] = _off_kinks(z[_X], terms, present - held, bmask)
         z = _least_squares_multipliers(F, z, par, terms, present - held)
-        z, r, Jz, state, block = _newton(F, z, par, tol, max_newton, lbx, ubx, bmask == 0)
-        if state == "fail":
+        z, r, Jz, state, block = _newton(F, z, par, tol, max_newton, lbx, ubx, bmask == 0,
+                                         None if max_evals is None else calls0 + max_evals)
+        if state == "fail" or (max_evals is not None and F.calls - calls0 > max_evals):
             return None
         x = z[_X]
         changed = False

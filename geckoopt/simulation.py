@@ -596,7 +596,9 @@ class PoseSimulator:
             a, ell = p[12:17], p[20:25]
         x0 = self._placed(pattern, p, a, ell, xs[10])
         n0 = self._kkt.calls
-        out = solve_held_set(p, pattern, terms, x0, lbx, ubx, held, self._kkt, bounds=bounds)
+        # 60 evaluations: 99 % of the certified benchmark steps need fewer, failed attempts
+        # ran to hundreds before the conic route took over
+        out = solve_held_set(p, pattern, terms, x0, lbx, ubx, held, self._kkt, bounds=bounds, max_evals=60)
         if out is None:
             return None
         x, held, bounds, _ = out
