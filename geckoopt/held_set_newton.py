@@ -35,9 +35,10 @@ converged iterates get up to two polishing steps (the feet then hold to rounding
 Use (issue 3, fifth round): PoseSimulator(fast_path=True) (the default) tries it first,
 seeded with the previous step of the same fixation in a gait (shape, held set, bounds) or
 the held set of the mirror-image step, and falls back to the conic route when it does not
-certify.  On the 200 benchmark gait steps it certifies 146 (73 %; at most 60 evaluations of F
-per attempt), every certified J ≤ the
-conic route's J·(1 + 1e-9); see benchmarks/RESULTS.md for the times.
+certify.  On the 200 benchmark gait steps it certifies 146 (73 %; at most 60 evaluations
+of F per attempt), every certified J ≤ the conic route's J·(1 + 1e-9).  A certified step
+costs ~3.5 ms (interpreted F, ~54 µs per evaluation, plus numpy), not the 1 ms target;
+see benchmarks/RESULTS.md.
 """
 from __future__ import annotations
 
