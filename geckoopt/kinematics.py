@@ -20,6 +20,7 @@ misprinted equations (19)-(20)).
 from __future__ import annotations
 
 import functools
+import threading
 
 import casadi as ca
 import numpy as np
@@ -27,7 +28,7 @@ import numpy as np
 __all__ = [
     "sinc", "arc_chord_coefficients", "arc_transform_sx", "frame_transform_sx",
     "marker_positions_sx", "foot_orientations_sx",
-    "ARC_TRANSFORM", "FRAME_TRANSFORM", "MARKERS", "MARKERS_JACOBIAN", "FOOT_ORIENTATIONS",
+    "markers_state", "ARC_TRANSFORM", "FRAME_TRANSFORM", "MARKERS", "MARKERS_JACOBIAN", "FOOT_ORIENTATIONS",
     "arc_transform", "frame_transform", "markers", "marker_jacobian",
     "foot_orientations", "chord_length",
 ]
@@ -180,7 +181,42 @@ def _batch(alpha_deg, *others):
     return n, batched, out
 
 
+_LOCAL = threading.local()
+
+
+def markers_state(x) -> np.ndarray:
+    """Markers (6, 2) of one state x = [α (5, rad), ℓ (5), ε (rad), p1 (2)] (MODEL.md §3)."""
+    x = np.asarray(x, dtype=float)
+    return _single("MARKERS", [x[0:5], x[5:10], x[10:11], x[11:13]]).reshape(6, 2)
+
+
+def _single(name, args):
+    """One pose through the Function's buffer interface (numpy memory in and out, one
+    evaluator per thread): ~5 µs against ~0.15 ms for a call with numpy arguments, the
+    same arithmetic and so the same bits.  Returns the output's nonzeros (column-major)."""
+    cache = _LOCAL.__dict__.setdefault("buffers", {})
+    ev = cache.get(name)
+    if ev is None:
+        f = _F[name]
+        ins = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        out = np.zeros(f.nnz_out(0))
+        buf, call = f.buffer()
+        for i, a in enumerate(ins):
+            buf.set_arg(i, memoryview(a))
+        buf.set_res(0, memoryview(out))
+        ev = cache[name] = (ins, out, call, buf)
+    ins, out, call, _ = ev
+    for a, v in zip(ins, args):
+        a[:] = np.asarray(v, dtype=float).reshape(-1)
+    call()
+    return out.copy()
+
+
 def _call(name, n, args):
+    f = _F[name]
+    if n == 1 and f.n_out() == 1 and f.nnz_out(0) == f.numel_out(0) and \
+            all(f.nnz_in(i) == f.numel_in(i) for i in range(f.n_in())):
+        return _single(name, args).reshape(f.size2_out(0), f.size1_out(0)).T
     f = _F[name] if n == 1 else _mapped(name, n)
     return f(*args)
 
@@ -203,6 +239,9 @@ def markers(alpha_deg, ell, eps_deg, p1=(0.0, 0.0)) -> np.ndarray:
     degrees, scalar or (N,); p1: OM position, (2,) or (N, 2).
     Returns (6, 2) or (N, 6, 2): rows are markers 0..5, columns x, y.
     """
+    if np.shape(alpha_deg) == (5,) and np.shape(ell) == (5,) and np.ndim(eps_deg) == 0 and np.shape(p1) == (2,):
+        return _single("MARKERS", [np.radians(np.asarray(alpha_deg, dtype=float)), ell, np.radians(eps_deg),
+                                   p1]).reshape(6, 2)
     n, batched, (a, l, e, p) = _batch(alpha_deg, (ell, 5), (np.radians(eps_deg), 1), (p1, 2))
     P = np.array(_call("MARKERS", n, [a, l, e, p]))          # 2 × 6n
     P = P.reshape(2, n, 6).transpose(1, 2, 0) if n > 1 else P.T[None]
@@ -225,6 +264,9 @@ def marker_jacobian(alpha_deg, ell, eps_deg, p1=(0.0, 0.0)) -> np.ndarray:
 
 def foot_orientations(alpha_deg, eps_deg) -> np.ndarray:
     """φ1..φ4 of MODEL.md §2 in degrees (not wrapped); (4,) or (N, 4)."""
+    if np.shape(alpha_deg) == (5,) and np.ndim(eps_deg) == 0:
+        return np.degrees(_single("FOOT_ORIENTATIONS", [np.radians(np.asarray(alpha_deg, dtype=float)),
+                                                        np.radians(eps_deg)]))
     n, batched, (a, e) = _batch(alpha_deg, (np.radians(eps_deg), 1))
     phi = np.degrees(np.array(_call("FOOT_ORIENTATIONS", n, [a, e]))).reshape(4, n).T
     return phi if batched else phi[0]
