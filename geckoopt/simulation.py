@@ -30,8 +30,13 @@ tries Newton's method on the KKT equations of a guessed held set and active boun
 multiplier signs, second-order condition); the guess comes from the ``hint`` (in a gait:
 the previous step of the same fixation, else the last step, whose held set serves its
 mirror image).  ``StepResult.route`` says which route answered ('held_set', 'socp',
-'closed_form').  The KKT Function is interpreted (buffer calls): a JIT build costs ~5 s
-per process, more than it saves in a CLI call or a sweep worker.
+'closed_form').  The fast path runs compiled C (geckoopt.held_set_newton.native_library,
+built once per machine and cached by geckoopt.compiled), else numpy with the same results.
+``PoseSimulator.fast_attempts`` (default 1) start guesses are tried before the conic route:
+with 3 the benchmark certifies 85 % of the steps instead of 73 % (mean time 2.8 instead of
+3.7 ms per pose), but 2 of its 200 steps (weights 89/10/5.9) then certify a different local
+minimum of the non-convex problem with a J 22 % above the conic route's, so the default
+keeps the one guess that never did.
 ``PoseSimulator.step_batch`` and ``simulate_gaits`` solve independent problems in lock
 step (one mapped CasADi call per round for all unfinished problems, one Clarabel solve
 per problem) with the same answers as ``step``; geckoopt.sweep uses them.
@@ -57,6 +62,7 @@ converge raises ``SolveError``; with ``strict=False`` the result is returned wit
 from __future__ import annotations
 
 import functools
+import math
 import threading
 from dataclasses import dataclass, field
 
@@ -88,6 +94,8 @@ FAST_PATH_DEFAULT = True
 
 _DEG = 180.0 / np.pi
 _RAD = np.pi / 180.0
+_FOOT_ROWS = np.array(FOOT_MARKER)
+_NO_BOUND_LO, _NO_BOUND_HI = np.full(3, -np.inf), np.full(3, np.inf)
 _NX = 13  # α(5, rad), ℓ(5), ε (rad), p1(2)
 _NP = 25  # prev feet (8), prev φ (4, rad), α_ref (5, rad), weights (3), ℓ_nom (5)
 
@@ -218,20 +226,38 @@ def _orientation_map():
     return M, phi0
 
 
-def _terms(pattern, p, w):
-    """The terms (w_k, A_k, b_k) of J with r_k = A_k x − b_k: lengths, fixed feet's
-    orientations (deg), angles (deg); x = [α (rad), ℓ, ε (rad), p1]."""
+@functools.lru_cache(maxsize=None)
+def _term_matrices(pattern):
+    """The constant parts of _terms for a fixation: (A_l, A_a, A_o or None, fixed feet,
+    φ0 of the fixed feet), read-only arrays shared by every call."""
     M, phi0 = _orientation_map()
-    fixed = [k for k in range(4) if pattern[k]]
+    fixed = np.array([k for k in range(4) if pattern[k]], dtype=int)
     Z5 = np.zeros((5, 5))
     A_l = np.hstack([Z5, np.eye(5), np.zeros((5, 3))])
     A_a = _DEG * np.hstack([np.eye(5), Z5, np.zeros((5, 3))])
-    terms = {"l": (w[0], A_l, p[20:25]), "a": (w[2], A_a, _DEG * p[12:17])}
-    if fixed:
-        A_o = _DEG * np.hstack([M[fixed], np.zeros((len(fixed), 5)), np.ones((len(fixed), 1)),
-                                np.zeros((len(fixed), 2))])
-        terms["o"] = (w[1], A_o, _DEG * (p[8:12][fixed] - phi0[fixed]))
-    return {k: t for k, t in terms.items() if t[0] > 0}
+    A_o = None
+    if fixed.size:
+        A_o = _DEG * np.hstack([M[fixed], np.zeros((fixed.size, 5)), np.ones((fixed.size, 1)),
+                                np.zeros((fixed.size, 2))])
+    out = (A_l, A_a, A_o, fixed, phi0[fixed])
+    for a in out:
+        if a is not None:
+            a.setflags(write=False)
+    return out
+
+
+def _terms(pattern, p, w):
+    """The terms (w_k, A_k, b_k) of J with r_k = A_k x − b_k: lengths, fixed feet's
+    orientations (deg), angles (deg); x = [α (rad), ℓ, ε (rad), p1]."""
+    A_l, A_a, A_o, fixed, phi0 = _term_matrices(tuple(pattern))
+    terms = {}
+    if w[0] > 0:
+        terms["l"] = (w[0], A_l, p[20:25])
+    if w[2] > 0:
+        terms["a"] = (w[2], A_a, _DEG * p[12:17])
+    if A_o is not None and w[1] > 0:
+        terms["o"] = (w[1], A_o, _DEG * (p[8:12][fixed] - phi0))
+    return terms
 
 
 # step limit per iteration (rad for α and ε, length unit for ℓ and p1): keeps the first
@@ -250,7 +276,13 @@ def _objective(x, terms, squared):
 
 def _vanishing(terms, x):
     """The terms of J that vanish at x."""
-    return tuple(k for k in GROUPS if k in terms and np.linalg.norm(terms[k][1] @ x - terms[k][2]) <= 1e-7)
+    out = []
+    for k in GROUPS:
+        if k in terms:
+            r = terms[k][1] @ x - terms[k][2]
+            if math.sqrt(r @ r) <= 1e-7:
+                out.append(k)
+    return tuple(out)
 
 
 def _active_bounds(x, lbx, ubx, tol=1e-9):
@@ -417,6 +449,7 @@ class PoseSimulator:
         self.strict = strict
         self._opts_key = _freeze(solver_options or {})
         self.ell_nom = self.robot.lengths
+        self._ell_lb, self._ell_ub = ELL_RANGE[0] * self.ell_nom, ELL_RANGE[1] * self.ell_nom
         if self.solver == "socp":
             from .conic_sqp import ConicSQP
             self._conic = ConicSQP(delta=_DELTA, **(solver_options or {}))
@@ -439,21 +472,28 @@ class PoseSimulator:
 
     # ---- inputs
     def _inputs(self, prev: Pose, alpha_ref_deg, fix, weights, x0: Pose | None, geo=None):
-        pattern = tuple(int(v) for v in np.asarray(fix).reshape(-1))
-        if len(pattern) != 4 or any(v not in (0, 1) for v in pattern):
+        fixv = np.asarray(fix).reshape(-1)
+        pattern = tuple(int(v) for v in fixv)
+        if len(pattern) != 4 or any(v not in (0, 1) for v in pattern) or np.any(fixv != np.asarray(pattern)):
             raise ValueError(f"fix must be 4 flags 0/1 for FL, FR, RL, RR, got {fix!r}")
         aref = np.asarray(alpha_ref_deg, dtype=float).reshape(-1)
         if aref.shape != (5,) or not np.all(np.isfinite(aref)):
             raise ValueError(f"alpha_ref_deg needs 5 finite angles (deg), got {alpha_ref_deg!r}")
         w = self.weights if weights is None else get_weights(weights)
-        feet, phi = (prev.feet, prev.foot_orientations) if geo is None else geo[:2]
-        p = np.concatenate([np.reshape(feet, -1), np.radians(phi), np.radians(aref), w, self.ell_nom])
+        if geo is None:
+            # the kinematics Functions of one pose (buffered, as Pose.feet and
+            # Pose.foot_orientations compute them: the same bits as the batched calls)
+            feet = kinematics.markers(prev.alpha, prev.ell, prev.eps, prev.p1)[_FOOT_ROWS]
+            phi = kinematics.foot_orientations(prev.alpha, prev.eps)
+        else:
+            feet, phi = geo[:2]
+        aref_rad = np.radians(aref)
+        p = np.concatenate([np.reshape(feet, -1), np.radians(phi), aref_rad, w, self.ell_nom])
         start = prev if x0 is None else x0
         xs0 = np.concatenate([np.radians(start.alpha), start.ell, [np.radians(start.eps)], start.p1])
-        lbx = np.concatenate([np.radians(aref - ALPHA_WINDOW_DEG), ELL_RANGE[0] * self.ell_nom,
-                              [-np.inf, -np.inf, -np.inf]])
-        ubx = np.concatenate([np.radians(aref + ALPHA_WINDOW_DEG), ELL_RANGE[1] * self.ell_nom,
-                              [np.inf, np.inf, np.inf]])
+        win = np.radians(aref - ALPHA_WINDOW_DEG), np.radians(aref + ALPHA_WINDOW_DEG)
+        lbx = np.concatenate([win[0], self._ell_lb, _NO_BOUND_LO])
+        ubx = np.concatenate([win[1], self._ell_ub, _NO_BOUND_HI])
         return pattern, aref, w, p, np.clip(xs0, lbx, ubx), lbx, ubx
 
     def _pose(self, xs, pattern):
@@ -587,18 +627,18 @@ class PoseSimulator:
             return None
         from .held_set_newton import KKTEvaluator, solve_held_set
         if self._kkt is None:
-            # interpreted Function through buffers: a JIT build (~5 s) would not pay in a CLI call
-            self._kkt = KKTEvaluator(jit=False)
+            # the compiled library when there is one (cached per machine), else numpy
+            self._kkt = KKTEvaluator()
         terms = _terms(pattern, p, w)
-        # cold: the reference shape, the heaviest term held, no bound active
-        a, ell, held, bounds = _hint_for(hint, pattern) or (None, None, (max(terms, key=lambda k: terms[k][0]),), ())
-        if a is None:
-            a, ell = p[12:17], p[20:25]
-        x0 = self._placed(pattern, p, a, ell, xs[10])
         n0 = self._kkt.calls
-        # 60 evaluations: 99 % of the certified benchmark steps need fewer, failed attempts
-        # ran to hundreds before the conic route took over
-        out = solve_held_set(p, pattern, terms, x0, lbx, ubx, held, self._kkt, bounds=bounds, max_evals=60)
+        out = None
+        for a, ell, held, bounds in self._guesses(pattern, p, terms, hint):
+            x0 = self._placed(pattern, p, a, ell, xs[10])
+            # 60 evaluations: 99 % of the certified benchmark steps need fewer, failed
+            # attempts ran to hundreds
+            out = solve_held_set(p, pattern, terms, x0, lbx, ubx, held, self._kkt, bounds=bounds, max_evals=60)
+            if out is not None:
+                break
         if out is None:
             return None
         x, held, bounds, _ = out
@@ -608,35 +648,64 @@ class PoseSimulator:
                                         f"{len(bounds)} active bounds)", its)
         return x, status, its, zero, tuple(bounds)
 
+    fast_attempts = 1
+    """Start guesses the fast path tries before the conic route (see _guesses and the module
+    docstring: more certify more steps, but may certify another local minimum)."""
+
+    def _guesses(self, pattern, p, terms, hint):
+        """Start guesses of the fast path, best first (a generator: the later ones cost
+        nothing when an earlier one certifies): the hint (shape, held set and bounds of the
+        previous step of the same fixation, or the held set of the mirrored step), then the
+        reference shape with one term held, heaviest first, and with none held."""
+        ref = p[12:17], p[20:25]
+        h = _hint_for(hint, pattern)
+        n = 0
+        if h is not None:
+            yield (ref[0] if h[0] is None else h[0], ref[1] if h[1] is None else h[1], h[2], h[3])
+            n += 1
+        cold = [(k,) for k in sorted(terms, key=lambda k: -terms[k][0])] + [()]
+        for held in cold:
+            if n >= self.fast_attempts:
+                return
+            if h is not None and h[0] is None and not h[3] and tuple(h[2]) == held:
+                continue        # the hint was this very guess
+            yield (*ref, held, ())
+            n += 1
+
     def _maybe_zero_stress(self, pattern, xs, p, lbx, ubx):
         """Whether J = 0 may be reachable (then the conic route's closed form decides): the
         start has J = 0, or α_ref placed on the fixed feet keeps their orientations (a
         necessary condition of _zero_stress_pose, in numpy: φ is affine in α and ε) and
-        the full check (_zero_stress, kinematics calls) agrees."""
-        if max(float(np.max(np.abs(A @ xs - b))) for _, A, b in _terms(pattern, p, np.ones(3)).values()) <= 1e-9:
+        the placement itself (_zero_stress_pose) keeps the feet."""
+        A_l, A_a, A_o, fixed, phi0 = _term_matrices(pattern)
+        r = max(float(np.max(np.abs(xs[5:10] - p[20:25]))), _DEG * float(np.max(np.abs(xs[0:5] - p[12:17]))))
+        if A_o is not None:
+            r = max(r, float(np.max(np.abs(A_o @ xs - _DEG * (p[8:12][fixed] - phi0)))))
+        if r <= 1e-9:
             return True
-        M, phi0 = _orientation_map()
-        fixed = [k for k in range(4) if pattern[k]]
-        e = p[8:12][fixed] - (M[fixed] @ p[12:17] + phi0[fixed])
-        if np.max(np.abs(np.angle(np.exp(1j * (e - e[0]))))) > 1e-8:
+        M, phi0_all = _orientation_map()
+        e = p[8:12][fixed] - (M[fixed] @ p[12:17] + phi0)
+        d = e - e[0]
+        if np.max(np.abs(np.arctan2(np.sin(d), np.cos(d)))) > 1e-8:
             return False
-        return self._zero_stress(pattern, xs, p, lbx, ubx) is not None
+        return self._zero_stress_pose(pattern, p) is not None
 
     def _placed(self, pattern, p, alpha_rad, ell, eps_near):
         """The shape (α (rad), ℓ) rigidly placed on the fixed feet (least squares, as
         _reference_start): x (13), a start point only (buffered kinematics call)."""
-        fixed = [k for k in range(4) if pattern[k]]
+        fixed = _term_matrices(pattern)[3]
         body = _body_feet(alpha_rad, ell)[fixed]
         target = p[0:8].reshape(4, 2)[fixed]
-        if len(fixed) == 1:
+        if fixed.size == 1:
             M, phi0 = _orientation_map()
-            eps = float(p[8:12][fixed][0] - (M[fixed] @ alpha_rad + phi0[fixed])[0])
+            k = int(fixed[0])
+            eps = float(p[8 + k] - (M[k] @ alpha_rad + phi0[k]))
         else:
             bc, tc = body - body.mean(0), target - target.mean(0)
-            eps = float(np.arctan2(np.sum(bc[:, 0] * tc[:, 1] - bc[:, 1] * tc[:, 0]), np.sum(bc * tc)))
-        eps = float(eps_near + np.angle(np.exp(1j * (eps - eps_near))))
-        R = np.array([[np.cos(eps), -np.sin(eps)], [np.sin(eps), np.cos(eps)]])
-        p1 = (target - body @ R.T).mean(0)
+            eps = math.atan2(float(bc[:, 0] @ tc[:, 1] - bc[:, 1] @ tc[:, 0]), float(np.sum(bc * tc)))
+        eps = eps_near + math.remainder(eps - eps_near, 2 * math.pi)
+        c, s = math.cos(eps), math.sin(eps)
+        p1 = (target - body @ np.array([[c, s], [-s, c]])).mean(0)
         return np.concatenate([alpha_rad, ell, [eps], p1])
 
     def _socp_problem(self, pattern, xs, p, lbx, ubx, w, geo=None):
@@ -684,12 +753,15 @@ class PoseSimulator:
         return None
 
     def _violation(self, pattern, xs, p, lbx, ubx, feet=None) -> float:
+        """Max violation of the fixed feet (distance, length unit) and of the bounds."""
         if feet is None:
-            feet = kinematics.markers(np.degrees(xs[0:5]), xs[5:10], np.degrees(xs[10]), xs[11:13])
-        prev = p[0:8].reshape(4, 2)
-        v = [np.linalg.norm(feet[FOOT_MARKER[k]] - prev[k]) for k in range(4) if pattern[k]]
-        v += [np.max(np.maximum(lbx - xs, 0)), np.max(np.maximum(xs - ubx, 0))]
-        return float(max(v))
+            feet = kinematics.markers_state(xs)
+        fixed = _term_matrices(tuple(pattern))[3]
+        v = max(float(np.max(lbx - xs)), float(np.max(xs - ubx)), 0.0)
+        if fixed.size:
+            d = feet[_FOOT_ROWS[fixed]] - p[0:8].reshape(4, 2)[fixed]
+            v = max(v, float(np.sqrt(np.max(np.sum(d * d, axis=1)))))
+        return v
 
     def _solve(self, pattern, zero, xs, p, lbx, ubx):
         prob = _problem(pattern, self.form, zero)
