@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -13,6 +14,9 @@ def _vec(x, n, name):
     if a.shape != (n,):
         raise ValueError(f"{name} needs {n} values, got {np.shape(x)}")
     return a
+
+
+_FEET = np.array(_robot.FOOT_MARKER)
 
 
 @dataclass(frozen=True)
@@ -43,20 +47,25 @@ class Pose:
         r = robot if isinstance(robot, _robot.Robot) else _robot.get_robot(robot)
         return cls(alpha, r.lengths, eps, p1, fix)
 
-    @property
+    @cached_property
     def markers(self) -> np.ndarray:
-        """(6, 2) marker positions, equations (18)-(29)."""
-        return kinematics.markers(self.alpha, self.ell, self.eps, self.p1)
+        """(6, 2) marker positions, equations (18)-(29) (computed once per pose, read-only:
+        a gait step reads its previous pose's feet)."""
+        m = kinematics.markers(self.alpha, self.ell, self.eps, self.p1)
+        m.setflags(write=False)
+        return m
 
     @property
     def feet(self) -> np.ndarray:
         """(4, 2) positions of feet FL, FR, RL, RR."""
-        return self.markers[list(_robot.FOOT_MARKER)]
+        return self.markers[_FEET]
 
-    @property
+    @cached_property
     def foot_orientations(self) -> np.ndarray:
-        """φ1..φ4 in degrees (MODEL.md §2)."""
-        return kinematics.foot_orientations(self.alpha, self.eps)
+        """φ1..φ4 in degrees (MODEL.md §2; computed once per pose, read-only)."""
+        phi = kinematics.foot_orientations(self.alpha, self.eps)
+        phi.setflags(write=False)
+        return phi
 
     def with_(self, **changes) -> "Pose":
         return replace(self, **changes)

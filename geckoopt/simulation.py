@@ -481,10 +481,9 @@ class PoseSimulator:
             raise ValueError(f"alpha_ref_deg needs 5 finite angles (deg), got {alpha_ref_deg!r}")
         w = self.weights if weights is None else get_weights(weights)
         if geo is None:
-            # the kinematics Functions of one pose (buffered, as Pose.feet and
-            # Pose.foot_orientations compute them: the same bits as the batched calls)
-            feet = kinematics.markers(prev.alpha, prev.ell, prev.eps, prev.p1)[_FOOT_ROWS]
-            phi = kinematics.foot_orientations(prev.alpha, prev.eps)
+            # cached on the Pose (a gait's previous pose has them from its own step); the
+            # same bits as the batched kinematics of step_batch
+            feet, phi = prev.feet, prev.foot_orientations
         else:
             feet, phi = geo[:2]
         aref_rad = np.radians(aref)
@@ -532,7 +531,7 @@ class PoseSimulator:
         """The StepResult of a solve: pose, residual check, J (as ``stress``, from the affine
         residuals); raises on failure if strict."""
         pose = self._pose(xs, pattern)
-        residual = self._violation(pattern, xs, p, lbx, ubx, feet)
+        residual = self._violation(pattern, xs, p, lbx, ubx, pose.markers if feet is None else feet)
         if status.ok and residual > 1e-7:
             status = SolveStatus(FAILED, f"constraint residual {residual:.1e}", its)
         J = 0.0 if status.solver_status.startswith("J = 0") else \
@@ -678,15 +677,15 @@ class PoseSimulator:
         necessary condition of _zero_stress_pose, in numpy: φ is affine in α and ε) and
         the placement itself (_zero_stress_pose) keeps the feet."""
         A_l, A_a, A_o, fixed, phi0 = _term_matrices(pattern)
-        r = max(float(np.max(np.abs(xs[5:10] - p[20:25]))), _DEG * float(np.max(np.abs(xs[0:5] - p[12:17]))))
+        r = max(float(abs(xs[5:10] - p[20:25]).max()), _DEG * float(abs(xs[0:5] - p[12:17]).max()))
         if A_o is not None:
-            r = max(r, float(np.max(np.abs(A_o @ xs - _DEG * (p[8:12][fixed] - phi0)))))
+            r = max(r, float(abs(A_o @ xs - _DEG * (p[8:12][fixed] - phi0)).max()))
         if r <= 1e-9:
             return True
         M, phi0_all = _orientation_map()
         e = p[8:12][fixed] - (M[fixed] @ p[12:17] + phi0)
         d = e - e[0]
-        if np.max(np.abs(np.arctan2(np.sin(d), np.cos(d)))) > 1e-8:
+        if float(abs(np.arctan2(np.sin(d), np.cos(d))).max()) > 1e-8:
             return False
         return self._zero_stress_pose(pattern, p) is not None
 
@@ -701,11 +700,12 @@ class PoseSimulator:
             k = int(fixed[0])
             eps = float(p[8 + k] - (M[k] @ alpha_rad + phi0[k]))
         else:
-            bc, tc = body - body.mean(0), target - target.mean(0)
-            eps = math.atan2(float(bc[:, 0] @ tc[:, 1] - bc[:, 1] @ tc[:, 0]), float(np.sum(bc * tc)))
+            n = fixed.size      # (ndarray methods: np.mean & co. cost ~10 µs each on tiny arrays)
+            bc, tc = body - body.sum(0) / n, target - target.sum(0) / n
+            eps = math.atan2(float(bc[:, 0] @ tc[:, 1] - bc[:, 1] @ tc[:, 0]), float((bc * tc).sum()))
         eps = eps_near + math.remainder(eps - eps_near, 2 * math.pi)
         c, s = math.cos(eps), math.sin(eps)
-        p1 = (target - body @ np.array([[c, s], [-s, c]])).mean(0)
+        p1 = (target - body @ np.array([[c, s], [-s, c]])).sum(0) / fixed.size
         return np.concatenate([alpha_rad, ell, [eps], p1])
 
     def _socp_problem(self, pattern, xs, p, lbx, ubx, w, geo=None):
@@ -757,10 +757,10 @@ class PoseSimulator:
         if feet is None:
             feet = kinematics.markers_state(xs)
         fixed = _term_matrices(tuple(pattern))[3]
-        v = max(float(np.max(lbx - xs)), float(np.max(xs - ubx)), 0.0)
+        v = max(float((lbx - xs).max()), float((xs - ubx).max()), 0.0)
         if fixed.size:
             d = feet[_FOOT_ROWS[fixed]] - p[0:8].reshape(4, 2)[fixed]
-            v = max(v, float(np.sqrt(np.max(np.sum(d * d, axis=1)))))
+            v = max(v, math.sqrt(float((d * d).sum(1).max())))
         return v
 
     def _solve(self, pattern, zero, xs, p, lbx, ubx):

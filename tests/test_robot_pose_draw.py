@@ -71,3 +71,20 @@ def test_cli_help_version_and_draw(tmp_path):
     assert res.exit_code != 0 and "5 comma-separated" in res.output
     res = r.invoke(main, ["draw", "-o", str(out)])
     assert res.exit_code != 0 and "exactly one" in res.output
+
+
+def test_pose_geometry_is_cached_read_only_and_fresh_after_a_change():
+    """Pose.markers / foot_orientations are computed once (the pose simulation reads the
+    previous pose's feet every step), cannot be changed in place, and a changed pose
+    (with_) computes its own."""
+    from geckoopt import kinematics
+    p = Pose([10, 20, 30, -40, 50], eps=30.0, p1=(1.0, 2.0))
+    m = p.markers
+    assert p.markers is m and np.array_equal(m, kinematics.markers(p.alpha, p.ell, p.eps, p.p1))
+    with pytest.raises(ValueError):
+        m[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        p.foot_orientations[0] = 1.0
+    q = p.with_(eps=31.0)
+    assert not np.allclose(q.markers, m)
+    assert np.allclose(q.foot_orientations, p.foot_orientations + 1.0)
