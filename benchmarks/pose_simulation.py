@@ -3,7 +3,8 @@ formulation (scipy, non-smooth J, finite-difference gradients) on the same poses
 gaits, in one run, serial and batched (PoseSimulator.step_batch); plus the Figure 11 grid (77
 gaits) serial, batched and in 2 processes.  The conic route ('socp') runs with the certified
 held-set fast path (the default; hinted as in a gait: the previous step of the same
-fixation, else the last step) and without it.  Run: python -m benchmarks.pose_simulation 200 50"""
+fixation, else the last step) and without it; compiled (the default when a C compiler
+works, geckoopt.compiled) and in numpy; with 1 and 3 start guesses.  Run: python -m benchmarks.pose_simulation 200 50"""
 from __future__ import annotations
 
 import sys
@@ -14,6 +15,7 @@ from scipy.optimize import minimize
 
 from benchmarks._results import write_section
 from geckoopt import kinematics
+from geckoopt.held_set_newton import KKTEvaluator, native_library
 from geckoopt.pose import Pose
 from geckoopt.robot import FOOT_MARKER
 from geckoopt.simulation import PoseSimulator, simulate_gait, simulate_gaits, stress
@@ -59,20 +61,31 @@ def _gait_hints(probs, results):
 
 
 def main():
+    if native_library() is None:
+        print("note: no compiled library (no C compiler, or GECKOOPT_JIT=0): the default rows run numpy")
     probs = gait_problems(N_POSES, seed=0)
     rows, times = [], {}
-    # (label, key, solver, fast path, gait hints)
-    modes = [("socp + held-set fast path, gait hints (default)", "fast", "socp", True, True),
-             ("socp + held-set fast path, no hints (cold)", "fast_cold", "socp", True, False),
-             ("socp, conic route only (fast_path=False)", "socp", "socp", False, False),
-             ("ipopt", "ipopt", "ipopt", False, False), ("sqpmethod", "sqpmethod", "sqpmethod", False, False)]
+    # (label, key, solver, fast path, gait hints, variant)
+    modes = [("socp + held-set fast path, compiled, gait hints (default)", "fast", "socp", True, True, None),
+             ("socp + fast path, 3 start guesses (fast_attempts=3)", "fast3", "socp", True, True, "attempts"),
+             ("socp + fast path in numpy (no C compiler), gait hints", "fast_np", "socp", True, True, "numpy"),
+             ("socp + held-set fast path, no hints (cold)", "fast_cold", "socp", True, False, None),
+             ("socp, conic route only (fast_path=False)", "socp", "socp", False, False, None),
+             ("ipopt", "ipopt", "ipopt", False, False, None), ("sqpmethod", "sqpmethod", "sqpmethod", False, False, None)]
     hints = [None] * len(probs)
-    for label, key, solver, fast, hinted in modes:
+    stresses = {}
+    for label, key, solver, fast, hinted, variant in modes:
         sims = {}
         t_all, ok, served, results = [], 0, 0, []
         for i, pr in enumerate(probs):
-            sim = sims.setdefault(pr.weights, PoseSimulator(weights=pr.weights, solver=solver, strict=False,
-                                                            fast_path=fast))
+            if pr.weights not in sims:
+                sim = sims[pr.weights] = PoseSimulator(weights=pr.weights, solver=solver, strict=False,
+                                                       fast_path=fast)
+                if variant == "attempts":
+                    sim.fast_attempts = 3
+                elif variant == "numpy":
+                    sim._kkt = KKTEvaluator(native=False)
+            sim = sims[pr.weights]
             h = _gait_hints(probs[:i + 1], results + [None])[-1] if hinted else None
             t = time.perf_counter()
             r = sim.step(pr.prev, pr.alpha_ref_deg, pr.fix, hint=h)
@@ -82,6 +95,7 @@ def main():
             served += r.route == "held_set"
         if key == "fast":
             hints = _gait_hints(probs, results)
+        stresses[key] = [r.stress if r.ok else np.nan for r in results]
         times[key] = np.median(t_all)
         rows.append((label, key, len(probs), times[key] * 1e3, np.mean(t_all) * 1e3, 100.0 * served / len(probs),
                      100.0 * ok / len(probs)))
@@ -133,10 +147,19 @@ def main():
         name = f"geckoopt.sweep, {workers} process{'es (incl. start-up)' if workers > 1 else ''} (batched, default)"
         grid[name] = (time.perf_counter() - t, int((~sw.converged).any(axis=-1).sum()), None)
     body = ["| solver | poses | median ms/pose | mean ms/pose | served by fast path % | ratio SLSQP/solver "
-            "(medians) | converged % |", "|---|---|---|---|---|---|---|"]
+            "(medians) | converged % | J above the conic route's |", "|---|---|---|---|---|---|---|---|"]
+    ref = np.array(stresses["socp"])
     for name, key, n, ms, mean, share, conv in rows:
+        worse = ""
+        if key in stresses:
+            Jm = np.array(stresses[key])
+            both = np.isfinite(Jm) & np.isfinite(ref)
+            worse = int(np.sum(Jm[both] > ref[both] * (1 + 1e-9) + 1e-12))
         body.append(f"| {name} | {n} | {ms:.2f} | {mean:.2f} | {share:.1f} | {times['slsqp'] / times[key]:.1f} "
-                    f"| {conv:.1f} |")
+                    f"| {conv:.1f} | {worse} |")
+    body.append("\nJ above the conic route's: poses (both converged) where this mode's J exceeds the conic "
+                "route's by more than 1e-9 (relative): the problem is non-convex, a route can stop in another "
+                "local minimum.")
     body.append("\nsqpmethod: its time is a time to failure (it converges on almost none of the poses), not a "
                 "solve time; ipopt fails on some poses too (see converged %).")
     body.append("\nFigure 11 grid (77 gaits = 154 solved poses, weights 0.1/1/10, solver socp):\n")
