@@ -31,6 +31,18 @@ CASADI_SYMBOL_EXPORT void hsn_work_size(long long *n_real, long long *n_int) {
   *n_int = (long long) sz_iw + (long long) sz_arg + (long long) sz_res + HSN_NZ;
 }
 
+/* the CasADi work vectors in the caller's blocks (layout of hsn_work_size) */
+static void hsn_ctx_init(hsn_ctx *c, const double *par, double *work, long long *iwork, long long calls) {
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  held_set_kkt_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  c->par = par;
+  c->w = work;
+  c->iw = (casadi_int *) iwork;
+  c->arg = (const casadi_real **) (iwork + sz_iw);
+  c->res = (casadi_real **) (iwork + sz_iw + sz_arg);
+  c->calls = calls;
+}
+
 static int hsn_eval(hsn_ctx *c, const double *z, double *out) {
   c->arg[0] = z;
   c->arg[1] = c->par;
@@ -125,12 +137,7 @@ CASADI_SYMBOL_EXPORT int hsn_newton(double *z, const double *par, double tol, in
   long long *piv;
   int it, i;
   held_set_kkt_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  c.par = par;
-  c.w = work;
-  c.iw = (casadi_int *) iwork;
-  c.arg = (const casadi_real **) (iwork + sz_iw);
-  c.res = (casadi_real **) (iwork + sz_iw + sz_arg);
-  c.calls = *calls;
+  hsn_ctx_init(&c, par, work, iwork, *calls);
   piv = iwork + sz_iw + sz_arg + sz_res;
   outt = work + sz_w;
   A = outt + HSN_OUT;
@@ -197,15 +204,8 @@ CASADI_SYMBOL_EXPORT int hsn_newton(double *z, const double *par, double tol, in
 /* One evaluation of held_set_kkt: out = [F | dF/dz] at (z, par). */
 CASADI_SYMBOL_EXPORT int hsn_kkt(const double *z, const double *par, double *out, double *work,
                                  long long *iwork) {
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
   hsn_ctx c;
-  held_set_kkt_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  c.par = par;
-  c.w = work;
-  c.iw = (casadi_int *) iwork;
-  c.arg = (const casadi_real **) (iwork + sz_iw);
-  c.res = (casadi_real **) (iwork + sz_iw + sz_arg);
-  c.calls = 0;
+  hsn_ctx_init(&c, par, work, iwork, 0);
   return hsn_eval(&c, z, out);
 }
 
@@ -425,7 +425,7 @@ static void hsn_multipliers(hsn_ctx *c, const hsn_terms *t, const int *free, con
  * the Hessian of L is PSD on the null space of the active constraints, else 0 */
 static int hsn_second_order(const hsn_terms *t, const int *free, const int *held, const double *fmask,
                             const double *bmask, const double *x, const double *out, double *lam) {
-  int i, j, k, q, nr = 0, rows[HSN_NZ], nzs = 0, zc[HSN_NX];
+  int i, j, k, q, nr = 0, rows[HSN_NZ], nzs = 0;
   double H[HSN_NX * HSN_NX], C[HSN_NZ * HSN_NX], V[HSN_NZ * HSN_NZ], sv[HSN_NZ], smax = 0.0, cut;
   double Z[HSN_NX * HSN_NX], HZ[HSN_NX * HSN_NX], Hz[HSN_NX * HSN_NX], hmax = 0.0;
   for (j = 0; j < HSN_NX; ++j) for (i = 0; i < HSN_NX; ++i) H[i + HSN_NX * j] = out[HSN_NZ * (1 + j) + i];
@@ -488,7 +488,6 @@ static int hsn_second_order(const hsn_terms *t, const int *free, const int *held
       for (i = 0; i < HSN_NX; ++i) Z[i + HSN_NX * nzs] = u[i] / nu;
       ++nzs;
     }
-    (void) zc;
   } else {
     nzs = HSN_NX;
     for (j = 0; j < HSN_NX * HSN_NX; ++j) Z[j] = 0.0;
@@ -521,15 +520,12 @@ CASADI_SYMBOL_EXPORT int hsn_solve_held_set(const double *p, const double *fmask
                                             const double *dopt, const int *iopt, long long max_evals,
                                             double *x_out, double *lam, long long *calls,
                                             double *work, long long *iwork) {
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
   hsn_ctx c;
   hsn_terms t;
   double z[HSN_NZ], par[61], out[HSN_OUT], tolk, wmax = 0.0, scale[3], pmax;
   int lower[HSN_NX], upper[HSN_NX], box[HSN_NX], i, k, round, present[3], blk[2];
-  long long calls0 = *calls, limit = max_evals < 0 ? -1 : *calls + max_evals;
+  long long limit = max_evals < 0 ? -1 : *calls + max_evals;
   double feas_tol = dopt[0], kkt_tol = dopt[1], bound_tol = dopt[2];
-  held_set_kkt_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  (void) calls0;
   for (k = 0; k < 3; ++k) {
     t.w[k] = tw[k];
     t.m[k] = tm[k];
@@ -557,11 +553,7 @@ CASADI_SYMBOL_EXPORT int hsn_solve_held_set(const double *p, const double *fmask
   scale[2] = 1e-7;
   for (i = 0; i < 25; ++i) par[i] = p[i];
   for (i = 0; i < 4; ++i) par[25 + i] = fmask[i];
-  c.par = par;
-  c.w = work;
-  c.iw = (casadi_int *) iwork;
-  c.arg = (const casadi_real **) (iwork + sz_iw);
-  c.res = (casadi_real **) (iwork + sz_iw + sz_arg);
+  hsn_ctx_init(&c, par, work, iwork, *calls);
 
   for (round = 0; round < iopt[0]; ++round) {
     int freek[3], active[HSN_NX], changed = 0, st, anyfix = 0;
