@@ -296,26 +296,14 @@ def _active_bounds(x, lbx, ubx, tol=1e-9):
     return tuple(out)
 
 
-_BODY = threading.local()
+_ORIGIN = np.zeros(3)   # ε = 0, p1 = 0
 
 
-def _body_feet(alpha_rad, ell):
-    """Feet (4, 2) of the shape (α (rad), ℓ) at ε = 0, p1 = 0: kinematics.MARKERS through
-    its buffer interface (a few µs instead of ~0.1 ms per call; one buffer per thread)."""
-    ev = getattr(_BODY, "ev", None)
-    if ev is None:
-        ins = [np.zeros(5), np.zeros(5), np.zeros(1), np.zeros(2)]
-        out = np.zeros(12)
-        buf, call = kinematics.MARKERS.buffer()
-        for i, a in enumerate(ins):
-            buf.set_arg(i, memoryview(a))
-        buf.set_res(0, memoryview(out))
-        ev = _BODY.ev = (ins, out, call, buf)
-    ins, out, call, _ = ev
-    ins[0][:] = alpha_rad
-    ins[1][:] = ell
-    call()
-    return out.reshape(6, 2)[list(FOOT_MARKER)].copy()
+def _body_feet(alpha_rad, ell, feet=None):
+    """Feet (4, 2) of the shape (α (rad), ℓ) at ε = 0, p1 = 0 (only the ``feet`` indices, if
+    given), by the buffered one-pose kinematics."""
+    m = kinematics.markers_state(np.concatenate([alpha_rad, ell, _ORIGIN]))
+    return m[_FOOT_ROWS if feet is None else _FOOT_ROWS[feet]]     # fancy index: a copy
 
 
 def _hint_for(hint, pattern):
@@ -693,7 +681,7 @@ class PoseSimulator:
         """The shape (α (rad), ℓ) rigidly placed on the fixed feet (least squares, as
         _reference_start): x (13), a start point only (buffered kinematics call)."""
         fixed = _term_matrices(pattern)[3]
-        body = _body_feet(alpha_rad, ell)[fixed]
+        body = _body_feet(alpha_rad, ell, fixed)
         target = p[0:8].reshape(4, 2)[fixed]
         if fixed.size == 1:
             M, phi0 = _orientation_map()
