@@ -6,7 +6,6 @@ solver once (``build_nlpsol``) and call it many times.
 """
 from __future__ import annotations
 
-import functools
 import os
 import shutil
 from dataclasses import dataclass
@@ -107,30 +106,16 @@ def jit_default() -> bool:
     return shutil.which("gcc") is not None or shutil.which("cc") is not None
 
 
-@functools.lru_cache(maxsize=None)
-def _jit_directory() -> str:
-    """A private folder for the JIT's C sources and objects (CasADi writes them to the
-    working directory otherwise), removed as a whole when the process ends (CasADi's own
-    cleanup would run after that, so it is off)."""
-    import atexit
-    import tempfile
-
-    d = tempfile.mkdtemp(prefix="geckoopt-jit-")
-    atexit.register(shutil.rmtree, d, True)
-    return d
-
-
 def maybe_jit_function(name, ins, outs, in_names=None, out_names=None, jit: bool = True) -> ca.Function:
-    """A CasADi Function, JIT-compiled (C, -O2) if ``jit`` and a compiler works; otherwise
-    the interpreted Function, which gives the same results."""
+    """A CasADi Function, compiled (C, -O2) if ``jit`` and a compiler works: its generated
+    code is compiled once per machine and cached (geckoopt.compiled), and loaded as an
+    external Function; otherwise the interpreted Function, which gives the same results."""
     names = [] if in_names is None else [in_names, out_names]
     f = ca.Function(name, ins, outs, *names)
     if not jit:
         return f
-    try:
-        return ca.Function(name, ins, outs, *names,
-                           {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": name,
-                            "jit_options": {"flags": ["-O2"], "verbose": False, "cleanup": False,
-                                            "directory": _jit_directory()}})
-    except Exception:  # no working compiler
+    from .compiled import casadi_source, shared_library
+    path = shared_library(name, casadi_source(f))
+    if path is None:     # no working compiler
         return f
+    return ca.external(name, str(path))
