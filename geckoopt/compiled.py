@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -93,7 +94,7 @@ def shared_library(name: str, source: str) -> Path | None:
     cc = find_compiler()
     if cc is None:
         return None
-    key = hashlib.sha256("\0".join([source, os.path.basename(cc), *FLAGS, sys.platform,
+    key = hashlib.sha256("\0".join([source, os.path.basename(cc), *FLAGS, sys.platform, platform.machine(),
                                     ca.__version__]).encode()).hexdigest()[:16]
     d = cache_dir()
     if not _writable(d):

@@ -124,7 +124,13 @@ def native_library():
     path = shared_library("held_set_newton", casadi_source(kkt_function(False)) + "\n" + _C_DRIVER.read_text())
     if path is None:
         return None
-    lib = ctypes.CDLL(str(path))
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError as exc:      # e.g. a cache folder shared with another kind of machine
+        import warnings
+        warnings.warn(f"geckoopt: cannot load {path} ({exc}); using the numpy fast path", RuntimeWarning,
+                      stacklevel=2)
+        return None
     p, ll = ctypes.c_void_p, ctypes.c_longlong
     lib.hsn_work_size.argtypes = [p, p]
     lib.hsn_work_size.restype = None

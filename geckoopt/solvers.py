@@ -118,4 +118,7 @@ def maybe_jit_function(name, ins, outs, in_names=None, out_names=None, jit: bool
     path = shared_library(name, casadi_source(f))
     if path is None:     # no working compiler
         return f
-    return ca.external(name, str(path))
+    try:
+        return ca.external(name, str(path))
+    except RuntimeError:  # not loadable here (e.g. a cache folder shared with another machine)
+        return f

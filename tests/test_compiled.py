@@ -68,3 +68,25 @@ def test_unusable_cache_folder_uses_a_private_one(monkeypatch, tmp_path):
         assert path is not None and path.exists() and blocker not in path.parents
     finally:
         compiled.shared_library.cache_clear()
+
+
+def test_an_unloadable_library_falls_back_to_uncompiled_code(monkeypatch, tmp_path):
+    """A cached file that does not load (say, a cache folder shared with another kind of
+    machine) must not break anything: the fast path warns and uses numpy, a compiled
+    Function becomes the interpreted one with the same values."""
+    import casadi as ca
+
+    from geckoopt import held_set_newton, solvers
+    bogus = tmp_path / "bogus.so"
+    bogus.write_bytes(b"not a shared library")
+    monkeypatch.setattr(compiled, "shared_library", lambda name, source: bogus)
+    held_set_newton.native_library.cache_clear()
+    try:
+        with pytest.warns(RuntimeWarning, match="cannot load"):
+            assert held_set_newton.native_library() is None
+        assert not held_set_newton.KKTEvaluator().native
+    finally:
+        held_set_newton.native_library.cache_clear()
+    x = ca.SX.sym("x")
+    f = solvers.maybe_jit_function("probe_square", [x], [x * x], jit=True)
+    assert float(f(3.0)) == 9.0
