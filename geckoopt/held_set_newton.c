@@ -28,7 +28,7 @@ CASADI_SYMBOL_EXPORT void hsn_work_size(long long *n_real, long long *n_int) {
   held_set_kkt_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   *n_real = (long long) sz_w + 2 * HSN_OUT + HSN_NZ * HSN_NZ + 2 * HSN_NZ;
   /* arg and res pointer arrays live in the integer block (8 bytes each) */
-  *n_int = (long long) sz_iw + (long long) sz_arg + (long long) sz_res + HSN_NZ;
+  *n_int = (long long) sz_iw + (long long) sz_arg + (long long) sz_res;
 }
 
 /* the CasADi work vectors in the caller's blocks (layout of hsn_work_size) */
@@ -62,11 +62,10 @@ static double hsn_norm(const double *v) {
  * vector (masked-out multipliers: "mu = 0") decouple, x_i = -F_i; the rest (~30 of 48) is
  * solved by LU with partial pivoting, column-oriented so that inner loops run over
  * contiguous memory and skip zeros.  Returns 1 if singular. */
-static int hsn_solve(const double *out, double *A, double *x, long long *piv) {
+static int hsn_solve(const double *out, double *A, double *x) {
   int i, j, k, n = 0, N = HSN_NZ, idx[HSN_NZ];
   double b[HSN_NZ];
   const double *J = out + N;
-  (void) piv;
   for (i = 0; i < N; ++i) {
     int unit = J[i + N * i] == 1.0;
     for (j = 0; j < N && unit; ++j) if (j != i && (J[i + N * j] != 0.0 || J[j + N * i] != 0.0)) unit = 0;
@@ -108,11 +107,11 @@ static int hsn_solve(const double *out, double *A, double *x, long long *piv) {
 
 /* Full Newton steps while ||F|| halves (held_set_newton._polish). */
 static void hsn_polish(hsn_ctx *c, double *z, double *out, double *nr, double *zt, double *outt,
-                       double *A, double *dz, long long *piv, int steps) {
+                       double *A, double *dz, int steps) {
   int s, i;
   for (s = 0; s < steps; ++s) {
     double nt;
-    if (hsn_solve(out, A, dz, piv)) break;
+    if (hsn_solve(out, A, dz)) break;
     for (i = 0; i < HSN_NZ; ++i) zt[i] = z[i] + dz[i];
     hsn_eval(c, zt, outt);
     nt = hsn_norm(outt);
@@ -134,11 +133,9 @@ CASADI_SYMBOL_EXPORT int hsn_newton(double *z, const double *par, double tol, in
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   hsn_ctx c;
   double *zt, *outt, *A, *dz, nr;
-  long long *piv;
   int it, i;
   held_set_kkt_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   hsn_ctx_init(&c, par, work, iwork, *calls);
-  piv = iwork + sz_iw + sz_arg + sz_res;
   outt = work + sz_w;
   A = outt + HSN_OUT;
   zt = A + HSN_NZ * HSN_NZ;
@@ -152,12 +149,12 @@ CASADI_SYMBOL_EXPORT int hsn_newton(double *z, const double *par, double tol, in
     double tb = INFINITY, tl_min = INFINITY, tu_min = INFINITY, t;
     int i_l = 0, i_u = 0, ok = 0;
     if (nr <= tol) {
-      hsn_polish(&c, z, out, &nr, zt, outt, A, dz, piv, 2);
+      hsn_polish(&c, z, out, &nr, zt, outt, A, dz, 2);
       *calls = c.calls;
       return 0;
     }
     if (limit >= 0 && c.calls > limit) { *calls = c.calls; return 2; }
-    if (hsn_solve(out, A, dz, piv)) { *calls = c.calls; return 2; }
+    if (hsn_solve(out, A, dz)) { *calls = c.calls; return 2; }
     /* the first bound of a free length the step would cross (np.argmin: first minimum) */
     for (i = 0; i < HSN_NX; ++i) {
       if (!box[i]) continue;
@@ -193,7 +190,7 @@ CASADI_SYMBOL_EXPORT int hsn_newton(double *z, const double *par, double tol, in
     memcpy(out, outt, sizeof(double) * HSN_OUT);
   }
   if (nr <= tol) {
-    hsn_polish(&c, z, out, &nr, zt, outt, A, dz, piv, 2);
+    hsn_polish(&c, z, out, &nr, zt, outt, A, dz, 2);
     *calls = c.calls;
     return 0;
   }
