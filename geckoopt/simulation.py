@@ -96,6 +96,7 @@ _DEG = 180.0 / np.pi
 _RAD = np.pi / 180.0
 _FOOT_ROWS = np.array(FOOT_MARKER)
 _NO_BOUND_LO, _NO_BOUND_HI = np.full(3, -np.inf), np.full(3, np.inf)
+_UNIT_WEIGHTS = (1.0, 1.0, 1.0)
 _NX = 13  # α(5, rad), ℓ(5), ε (rad), p1(2)
 _NP = 25  # prev feet (8), prev φ (4, rad), α_ref (5, rad), weights (3), ℓ_nom (5)
 
@@ -263,6 +264,11 @@ def _terms(pattern, p, w):
 # step limit per iteration (rad for α and ε, length unit for ℓ and p1): keeps the first
 # steps, taken before any curvature is known, in the region where the linearisation holds
 _DELTA = np.r_[np.full(5, 0.5), np.full(5, np.inf), 0.5, 5.0, 5.0]
+
+
+def _start_residual(pattern, x, p):
+    """Largest entry of the three residuals of J at x (unweighted: J = 0 iff it is 0)."""
+    return max(float(abs(A @ x - b).max()) for _, A, b in _terms(pattern, p, _UNIT_WEIGHTS).values())
 
 
 def _objective(x, terms, squared):
@@ -664,13 +670,10 @@ class PoseSimulator:
         start has J = 0, or α_ref placed on the fixed feet keeps their orientations (a
         necessary condition of _zero_stress_pose, in numpy: φ is affine in α and ε) and
         the placement itself (_zero_stress_pose) keeps the feet."""
-        A_l, A_a, A_o, fixed, phi0 = _term_matrices(pattern)
-        r = max(float(abs(xs[5:10] - p[20:25]).max()), _DEG * float(abs(xs[0:5] - p[12:17]).max()))
-        if A_o is not None:
-            r = max(r, float(abs(A_o @ xs - _DEG * (p[8:12][fixed] - phi0)).max()))
-        if r <= 1e-9:
+        if _start_residual(pattern, xs, p) <= 1e-9:
             return True
-        M, phi0_all = _orientation_map()
+        fixed, phi0 = _term_matrices(pattern)[3:]
+        M, _ = _orientation_map()
         e = p[8:12][fixed] - (M[fixed] @ p[12:17] + phi0)
         d = e - e[0]
         if float(abs(np.arctan2(np.sin(d), np.cos(d))).max()) > 1e-8:
@@ -731,8 +734,7 @@ class PoseSimulator:
     def _zero_stress(self, pattern, xs, p, lbx, ubx, geo=None):
         """J = 0 exactly (the global minimum of either form): at the start point, or at the
         reference pose placed on the fixed feet; (x, status) or None."""
-        r = [A @ xs - b for _, A, b in _terms(pattern, p, np.ones(3)).values()]
-        if max(float(np.max(np.abs(v))) for v in r) <= 1e-12 and \
+        if _start_residual(pattern, xs, p) <= 1e-12 and \
                 self._violation(pattern, xs, p, lbx, ubx) <= 1e-12:
             return xs, SolveStatus(CONVERGED, "J = 0 at the start point", 0)
         xz = self._zero_stress_pose(pattern, p, geo=geo)
